@@ -1,0 +1,63 @@
+#!/usr/bin/env bash
+# Installs what the project needs and is missing; quick when nothing is missing.
+#   - Debian/Ubuntu packages (apt): libclang for bindgen, glib for liblcm, a JDK for the lcm-spy jar,
+#     iproute2/util-linux for the private network namespaces the tests use.
+#   - .venv/ with the pinned Python wheels: lcm (C library, lcm-gen, lcm-spy), mujoco, dynamixel-sdk.
+#   - .deps/mujoco/lib: the link folder mujoco-rs wants (libmujoco.so + libmujoco.so.<version>).
+# Safe to run any number of times. Set LOCOMAN_SKIP_APT=1 to skip the apt step.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+say() { printf '[setup] %s\n' "$*"; }
+
+# --- system packages --------------------------------------------------------------------------
+apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv)
+command -v javac >/dev/null 2>&1 || apt_packages+=(default-jdk-headless)
+command -v cc >/dev/null 2>&1 || apt_packages+=(build-essential)
+
+missing=()
+for p in "${apt_packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ "${#missing[@]}" -gt 0 ] && [ "${LOCOMAN_SKIP_APT:-0}" != "1" ]; then
+  say "installing system packages: ${missing[*]}"
+  sudo_cmd=()
+  [ "$(id -u)" -eq 0 ] || sudo_cmd=(sudo)
+  export DEBIAN_FRONTEND=noninteractive
+  "${sudo_cmd[@]}" apt-get update -qq
+  "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}" >/dev/null
+fi
+
+# --- Python wheels in .venv -------------------------------------------------------------------
+requirements="$root/scripts/requirements.txt"
+stamp="$root/.venv/.locoman-requirements"
+if [ ! -x "$root/.venv/bin/python" ]; then
+  say "creating .venv"
+  python3 -m venv "$root/.venv"
+fi
+if ! cmp -s "$requirements" "$stamp"; then
+  say "installing Python wheels from scripts/requirements.txt"
+  "$root/.venv/bin/python" -m pip install -q --disable-pip-version-check -r "$requirements"
+  cp "$requirements" "$stamp"
+fi
+
+site="$("$root/.venv/bin/python" -c 'import sysconfig; print(sysconfig.get_paths()["purelib"])')"
+
+# --- the LCM prefix inside the wheel ------------------------------------------------------------
+# The lcm wheel installs a whole prefix into site-packages: lib/liblcm.so, include/lcm/, bin/lcm-gen,
+# bin/lcm-spy and share/java/lcm.jar. lcm/build.rs finds it there.
+lcm_prefix="$site"
+for f in include/lcm/lcm.h lib/liblcm.so bin/lcm-gen share/java/lcm.jar; do
+  [ -e "$lcm_prefix/$f" ] || { say "error: $lcm_prefix/$f not found (is the lcm wheel installed?)"; exit 1; }
+done
+
+# --- MuJoCo link folder -------------------------------------------------------------------------
+mj_lib="$(ls "$site"/mujoco/libmujoco.so.* 2>/dev/null | head -n 1 || true)"
+[ -n "$mj_lib" ] || { say "error: libmujoco.so.* not found in $site/mujoco"; exit 1; }
+mkdir -p "$root/.deps/mujoco/lib"
+ln -sfn "$mj_lib" "$root/.deps/mujoco/lib/$(basename "$mj_lib")"
+ln -sfn "$mj_lib" "$root/.deps/mujoco/lib/libmujoco.so"
+
+say "ok: lcm prefix $lcm_prefix; mujoco $(basename "$mj_lib")"

@@ -1,0 +1,321 @@
+//! Support for the cross-process and cross-implementation tests in `tests/tests/`.
+//!
+//! - [`torture`]: types generated from `tests/lcm/*.lcm`, which use every feature of the LCM
+//!   type language (all primitives, constants, fixed and variable multi-dimensional arrays,
+//!   strings, nested, self-referencing and cross-package structs, keyword member names).
+//! - [`registry`]: every LocoMan and torture type behind type-erased function pointers, so a test
+//!   can handle a message by its LCM type name.
+//! - [`random_value`]: random JSON values of any LCM type, built from the parsed `.lcm` files
+//!   (independently of the generated code), with array sizes consistent with their size members.
+//! - [`Env`]: where the official LCM tools of the project's `.venv` live.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use lcm_codec::json::ToJson;
+use lcm_codec::Message;
+use lcm_gen_rs::ast::{Dim, Primitive, TypeRef};
+use lcm_gen_rs::TypeSet;
+use rand::Rng;
+use serde_json::{Map, Value};
+
+/// The torture types.
+pub mod generated {
+    include!(concat!(env!("OUT_DIR"), "/mod.rs"));
+}
+pub use generated::{torture, torture_other};
+
+/// Repository root.
+pub fn repo_root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .parent()
+        .expect("tests/ is inside the repository")
+        .to_path_buf()
+}
+
+/// The `.lcm` files of the LocoMan message set and of the torture types.
+pub fn lcm_files() -> Vec<PathBuf> {
+    let root = repo_root();
+    let mut files = Vec::new();
+    for dir in [root.join("lcm-types/lcm"), root.join("tests/lcm")] {
+        let mut in_dir: Vec<PathBuf> = std::fs::read_dir(&dir)
+            .unwrap_or_else(|e| panic!("{}: {e}", dir.display()))
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|e| e == "lcm"))
+            .collect();
+        in_dir.sort();
+        files.extend(in_dir);
+    }
+    files
+}
+
+/// All LocoMan and torture types, parsed.
+pub fn type_set() -> TypeSet {
+    TypeSet::from_files(&lcm_files()).expect("the project's .lcm files parse")
+}
+
+/// Where the official LCM toolchain is: the `lcm` wheel in the project's `.venv`
+/// (installed by scripts/setup.sh).
+#[derive(Debug, Clone)]
+pub struct Env {
+    pub python: PathBuf,
+    pub prefix: PathBuf,
+}
+
+impl Env {
+    /// Finds `.venv` or panics with what to run.
+    pub fn get() -> Env {
+        let root = repo_root();
+        let python = root.join(".venv/bin/python");
+        assert!(
+            python.exists(),
+            "{} is missing: run scripts/setup.sh first",
+            python.display()
+        );
+        let out = Command::new(&python)
+            .args([
+                "-c",
+                "import sysconfig; print(sysconfig.get_paths()['purelib'])",
+            ])
+            .output()
+            .expect("run the venv python");
+        let prefix = PathBuf::from(String::from_utf8(out.stdout).unwrap().trim());
+        assert!(
+            prefix.join("bin/lcm-gen").exists(),
+            "lcm-gen not found under {}: run scripts/setup.sh",
+            prefix.display()
+        );
+        Env { python, prefix }
+    }
+
+    /// The official `lcm-gen`.
+    pub fn lcm_gen(&self) -> PathBuf {
+        self.prefix.join("bin/lcm-gen")
+    }
+
+    /// Runs `lcm-gen -p` over every project `.lcm` file into `dir`.
+    pub fn generate_python(&self, dir: &Path) {
+        let status = Command::new(self.lcm_gen())
+            .arg("-p")
+            .arg("--ppath")
+            .arg(dir)
+            .args(lcm_files())
+            .status()
+            .expect("run lcm-gen");
+        assert!(status.success(), "lcm-gen -p failed");
+    }
+
+    /// The Python peer script.
+    pub fn peer_script(&self) -> PathBuf {
+        repo_root().join("tests/py/lcm_peer.py")
+    }
+}
+
+/// A type, type-erased: what the tests need to handle a message by name.
+#[derive(Debug, Clone, Copy)]
+pub struct TypeEntry {
+    pub name: &'static str,
+    pub fingerprint: u64,
+    /// JSON value → typed value → encoded bytes.
+    pub encode_json: fn(&Value) -> Vec<u8>,
+    /// Encoded bytes → typed value → JSON value.
+    pub decode_json: fn(&[u8]) -> Result<Value, lcm_codec::DecodeError>,
+    /// Encoded bytes → typed value → encoded bytes.
+    pub reencode: fn(&[u8]) -> Result<Vec<u8>, lcm_codec::DecodeError>,
+}
+
+fn entry<T: Message + ToJson>() -> TypeEntry {
+    TypeEntry {
+        name: T::TYPE_NAME,
+        fingerprint: T::FINGERPRINT,
+        encode_json: |v| {
+            let m = T::from_json(v).unwrap_or_else(|e| panic!("{}: {e}", T::TYPE_NAME));
+            m.encode_to_vec()
+                .unwrap_or_else(|e| panic!("{}: {e}", T::TYPE_NAME))
+        },
+        decode_json: |b| T::decode(b).map(|m| m.to_json()),
+        reencode: |b| T::decode(b).map(|m| m.encode_to_vec().unwrap()),
+    }
+}
+
+/// Every LocoMan type and every torture type.
+pub fn registry() -> Vec<TypeEntry> {
+    use locoman_types::locoman as l;
+    vec![
+        entry::<l::robot_state_t>(),
+        entry::<l::joint_command_t>(),
+        entry::<l::user_command_t>(),
+        entry::<l::estimator_state_t>(),
+        entry::<l::controller_status_t>(),
+        entry::<l::wbic_debug_t>(),
+        entry::<l::estop_t>(),
+        entry::<l::sim_truth_t>(),
+        entry::<torture::all_t>(),
+        entry::<torture::inner_t>(),
+        entry::<torture::node_t>(),
+        entry::<torture::empty_t>(),
+        entry::<torture_other::far_t>(),
+    ]
+}
+
+/// The registry entry for an LCM type name.
+pub fn lookup(name: &str) -> TypeEntry {
+    *registry()
+        .iter()
+        .find(|e| e.name == name)
+        .unwrap_or_else(|| panic!("type {name} is not in the registry"))
+}
+
+/// A random value of the LCM struct `type_name` as JSON, members in declaration order. Array
+/// size members get small values and the arrays match them; recursion depth is bounded.
+/// `specials` allows NaN, infinities, -0 and subnormals among the floats.
+pub fn random_value(set: &TypeSet, type_name: &str, rng: &mut impl Rng, specials: bool) -> Value {
+    random_struct(set, type_name, rng, specials, 0)
+}
+
+fn random_struct(
+    set: &TypeSet,
+    name: &str,
+    rng: &mut impl Rng,
+    specials: bool,
+    depth: usize,
+) -> Value {
+    let s = set
+        .get(name)
+        .unwrap_or_else(|| panic!("unknown type {name}"));
+    let sizers: Vec<&str> = s
+        .members
+        .iter()
+        .flat_map(|m| m.dims.iter())
+        .filter_map(|d| match d {
+            Dim::Variable { member, .. } => Some(member.as_str()),
+            Dim::Fixed { .. } => None,
+        })
+        .collect();
+    let mut obj = Map::new();
+    for m in &s.members {
+        let v = if sizers.contains(&m.name.as_str()) {
+            // Size members: small, and zero deep in recursive types so that they end.
+            let max = if depth >= 2 { 0 } else { 3 };
+            Value::from(rng.random_range(0..=max))
+        } else {
+            random_array(set, &m.ty, &m.dims, &obj, rng, specials, depth)
+        };
+        obj.insert(m.name.clone(), v);
+    }
+    Value::Object(obj)
+}
+
+fn random_array(
+    set: &TypeSet,
+    ty: &TypeRef,
+    dims: &[Dim],
+    obj: &Map<String, Value>,
+    rng: &mut impl Rng,
+    specials: bool,
+    depth: usize,
+) -> Value {
+    let Some(first) = dims.first() else {
+        return random_scalar(set, ty, rng, specials, depth);
+    };
+    let n = match first {
+        Dim::Fixed { size, .. } => *size,
+        Dim::Variable { member, .. } => obj[member].as_u64().expect("size member set before") as usize,
+    };
+    Value::Array(
+        (0..n)
+            .map(|_| random_array(set, ty, &dims[1..], obj, rng, specials, depth))
+            .collect(),
+    )
+}
+
+fn random_scalar(
+    set: &TypeSet,
+    ty: &TypeRef,
+    rng: &mut impl Rng,
+    specials: bool,
+    depth: usize,
+) -> Value {
+    let p = match ty {
+        TypeRef::Struct(t) => return random_struct(set, t, rng, specials, depth + 1),
+        TypeRef::Primitive(p) => *p,
+    };
+    match p {
+        Primitive::Int8 => Value::from(rng.random::<i8>()),
+        Primitive::Int16 => Value::from(rng.random::<i16>()),
+        Primitive::Int32 => Value::from(rng.random::<i32>()),
+        Primitive::Int64 => Value::from(rng.random::<i64>()),
+        Primitive::Byte => Value::from(rng.random::<u8>()),
+        Primitive::Boolean => Value::from(rng.random::<bool>()),
+        Primitive::Float => float_json(random_f32(rng, specials).into()),
+        Primitive::Double => float_json(random_f64(rng, specials)),
+        Primitive::String => {
+            const ALPHABET: &[char] = &[
+                'a', 'Z', '0', ' ', '_', '\n', 'é', 'ß', '→', '🤖', '"', '\\',
+            ];
+            let len = rng.random_range(0..12);
+            Value::from(
+                (0..len)
+                    .map(|_| ALPHABET[rng.random_range(0..ALPHABET.len())])
+                    .collect::<String>(),
+            )
+        }
+    }
+}
+
+fn float_json(v: f64) -> Value {
+    serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number)
+}
+
+fn random_f64(rng: &mut impl Rng, specials: bool) -> f64 {
+    const SPECIAL: [f64; 6] = [
+        f64::NAN,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        -0.0,
+        4.9e-324,
+        f64::MAX,
+    ];
+    if specials && rng.random_range(0..8) == 0 {
+        return SPECIAL[rng.random_range(0..SPECIAL.len())];
+    }
+    loop {
+        let v = f64::from_bits(rng.random());
+        if v.is_finite() {
+            return v;
+        }
+    }
+}
+
+fn random_f32(rng: &mut impl Rng, specials: bool) -> f32 {
+    const SPECIAL: [f32; 6] = [
+        f32::NAN,
+        f32::INFINITY,
+        f32::NEG_INFINITY,
+        -0.0,
+        1e-45,
+        f32::MAX,
+    ];
+    if specials && rng.random_range(0..8) == 0 {
+        return SPECIAL[rng.random_range(0..SPECIAL.len())];
+    }
+    loop {
+        let v = f32::from_bits(rng.random());
+        if v.is_finite() {
+            return v;
+        }
+    }
+}
+
+/// Lowercase hex of bytes.
+pub fn to_hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Bytes of lowercase or uppercase hex.
+pub fn from_hex(s: &str) -> Vec<u8> {
+    (0..s.len())
+        .step_by(2)
+        .map(|i| u8::from_str_radix(&s[i..i + 2], 16).expect("hex"))
+        .collect()
+}
