@@ -1,0 +1,61 @@
+//! Per-joint limits the robot side enforces. The values come from the robot description (URDF)
+//! and the per-robot configuration, never from code.
+
+use crate::NUM_JOINTS;
+
+/// Limits of every joint, in message joint order.
+#[derive(Debug, Clone, PartialEq)]
+pub struct JointLimits {
+    /// Lowest allowed position, rad.
+    pub q_min: [f64; NUM_JOINTS],
+    /// Highest allowed position, rad.
+    pub q_max: [f64; NUM_JOINTS],
+    /// Largest velocity magnitude, rad/s.
+    pub qd_max: [f64; NUM_JOINTS],
+    /// Largest torque magnitude, N·m.
+    pub tau_max: [f64; NUM_JOINTS],
+    /// Largest position gain a command may carry, N·m/rad.
+    pub kp_max: [f64; NUM_JOINTS],
+    /// Largest velocity gain a command may carry, N·m·s/rad.
+    pub kd_max: [f64; NUM_JOINTS],
+}
+
+impl JointLimits {
+    /// The same limits on every joint: positions in ±`q`, and the given maxima (for tests and
+    /// simple fixtures).
+    pub fn symmetric(q: f64, qd_max: f64, tau_max: f64, kp_max: f64, kd_max: f64) -> JointLimits {
+        JointLimits {
+            q_min: [-q; NUM_JOINTS],
+            q_max: [q; NUM_JOINTS],
+            qd_max: [qd_max; NUM_JOINTS],
+            tau_max: [tau_max; NUM_JOINTS],
+            kp_max: [kp_max; NUM_JOINTS],
+            kd_max: [kd_max; NUM_JOINTS],
+        }
+    }
+
+    /// Checks that the limits themselves make sense: finite, ordered, non-negative maxima.
+    /// Returns the first offending joint index and what is wrong with it.
+    pub fn validate(&self) -> Result<(), (usize, &'static str)> {
+        for i in 0..NUM_JOINTS {
+            let all = [
+                self.q_min[i],
+                self.q_max[i],
+                self.qd_max[i],
+                self.tau_max[i],
+                self.kp_max[i],
+                self.kd_max[i],
+            ];
+            if all.iter().any(|v| !v.is_finite()) {
+                return Err((i, "a limit is not finite"));
+            }
+            if self.q_min[i] >= self.q_max[i] {
+                return Err((i, "q_min is not below q_max"));
+            }
+            if all[2..].iter().any(|v| *v < 0.0) {
+                return Err((i, "a maximum is negative"));
+            }
+        }
+        Ok(())
+    }
+}

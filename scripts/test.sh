@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# Installs what is missing, builds, and runs every test of the project.
+#   scripts/test.sh              everything: formatting, clippy, all tests
+#   scripts/test.sh -- ARGS      extra arguments for `cargo test` (e.g. a test name filter)
+# Tests run optimized (the workspace's test profile) inside a private network namespace with
+# multicast on loopback (scripts/netns.sh), so LCM traffic never leaves the machine.
+# LOCOMAN_SKIP_LINT=1 skips the formatting and clippy checks.
+set -euo pipefail
+
+root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+cd "$root"
+
+extra=()
+if [ "${1:-}" = "--" ]; then shift; extra=("$@"); fi
+
+step() { printf '\n[test] %s\n' "$*"; }
+start=$(date +%s)
+
+step "set-up"
+scripts/setup.sh
+
+if [ "${LOCOMAN_SKIP_LINT:-0}" != "1" ]; then
+  step "cargo fmt --check"
+  cargo fmt --all -- --check
+  step "cargo clippy --all-targets -- -D warnings"
+  cargo clippy --workspace --all-targets --quiet -- -D warnings
+fi
+
+step "build tests"
+cargo test --workspace --no-run --quiet
+
+step "run tests (private network namespace)"
+CARGO_NET_OFFLINE=true scripts/netns.sh cargo test --workspace --quiet "${extra[@]}"
+
+step "all tests passed in $(( $(date +%s) - start )) s"
