@@ -220,7 +220,9 @@ fn random_array(
     };
     let n = match first {
         Dim::Fixed { size, .. } => *size,
-        Dim::Variable { member, .. } => obj[member].as_u64().expect("size member set before") as usize,
+        Dim::Variable { member, .. } => {
+            obj[member].as_u64().expect("size member set before") as usize
+        }
     };
     Value::Array(
         (0..n)

@@ -159,7 +159,11 @@ fn every_registered_type_is_fuzzed() {
     let src = include_str!("decode_fuzz.rs");
     for e in registry() {
         let short = e.name.rsplit('.').next().unwrap();
-        assert!(src.contains(&format!("::{short},")), "{} is not fuzzed", e.name);
+        assert!(
+            src.contains(&format!("::{short},")),
+            "{} is not fuzzed",
+            e.name
+        );
     }
 }
 
@@ -197,7 +201,15 @@ fn decode_into_reuses_storage_of_variable_messages() {
     let e = locoman_tests::lookup("locoman.wbic_debug_t");
     let mut value = random_value(&set, e.name, &mut rng, false);
     value["num_tasks"] = 3.into();
-    for key in ["task_names", "task_dims", "x_des", "x_act", "xd_des", "xd_act", "xdd_cmd"] {
+    for key in [
+        "task_names",
+        "task_dims",
+        "x_des",
+        "x_act",
+        "xd_des",
+        "xd_act",
+        "xdd_cmd",
+    ] {
         let arr = value[key].as_array().cloned().unwrap_or_default();
         let first = arr.first().cloned().unwrap_or_else(|| match key {
             "task_names" => "torso".into(),

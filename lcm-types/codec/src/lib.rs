@@ -189,14 +189,14 @@ impl fmt::Debug for Writer<'_> {
 
 macro_rules! write_prim {
     ($one:ident, $slice:ident, $t:ty) => {
-        #[inline]
+        #[inline(always)]
         pub fn $one(&mut self, v: $t) -> Result<(), EncodeError> {
             self.take(std::mem::size_of::<$t>())?
                 .copy_from_slice(&v.to_be_bytes());
             Ok(())
         }
 
-        #[inline]
+        #[inline(always)]
         pub fn $slice(&mut self, v: &[$t]) -> Result<(), EncodeError> {
             const N: usize = std::mem::size_of::<$t>();
             let dst = self.take(N * v.len())?;
@@ -219,7 +219,9 @@ impl<'a> Writer<'a> {
         self.pos
     }
 
-    #[inline]
+    // Always inlined, with the primitive methods: the generated code calls them once per field
+    // and out-of-line calls cost about 40% of the encode/decode time (tests/benches/codec.rs).
+    #[inline(always)]
     fn take(&mut self, n: usize) -> Result<&mut [u8], EncodeError> {
         let available = self.buf.len() - self.pos;
         if n > available {
@@ -285,7 +287,7 @@ pub struct Reader<'a> {
 
 macro_rules! read_prim {
     ($one:ident, $slice:ident, $t:ty) => {
-        #[inline]
+        #[inline(always)]
         pub fn $one(&mut self) -> Result<$t, DecodeError> {
             const N: usize = std::mem::size_of::<$t>();
             let b = self.take(N)?;
@@ -294,7 +296,7 @@ macro_rules! read_prim {
             Ok(<$t>::from_be_bytes(a))
         }
 
-        #[inline]
+        #[inline(always)]
         pub fn $slice(&mut self, out: &mut [$t]) -> Result<(), DecodeError> {
             const N: usize = std::mem::size_of::<$t>();
             let src = self.take(N * out.len())?;
@@ -324,7 +326,7 @@ impl<'a> Reader<'a> {
         self.buf.len() - self.pos
     }
 
-    #[inline]
+    #[inline(always)]
     fn take(&mut self, n: usize) -> Result<&'a [u8], DecodeError> {
         if n > self.remaining() {
             return Err(DecodeError::ShortBuffer {
