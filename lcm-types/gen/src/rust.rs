@@ -363,9 +363,10 @@ fn min_elem_expr(set: &TypeSet, m: &Member, dims: &[Dim]) -> String {
     for d in &dims[1..] {
         match d {
             Dim::Fixed { size, .. } => fixed = fixed.saturating_mul(*size),
-            Dim::Variable { member, sizer } => {
-                vars.push(format!("::lcm_codec::dim_size({})", dim_value(member, *sizer)))
-            }
+            Dim::Variable { member, sizer } => vars.push(format!(
+                "::lcm_codec::dim_size({})",
+                dim_value(member, *sizer)
+            )),
         }
     }
     if vars.is_empty() {
