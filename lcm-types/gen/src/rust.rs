@@ -108,9 +108,27 @@ fn module_tree<'a>(packages: impl Iterator<Item = &'a str>) -> String {
     out
 }
 
+/// LCM comments are plain text; keep rustdoc from reading `a[i]` as a link or `<x>` as HTML.
+fn escape_markdown(line: &str) -> String {
+    let mut s = String::with_capacity(line.len());
+    for c in line.chars() {
+        match c {
+            '[' | ']' | '\\' => {
+                s.push('\\');
+                s.push(c);
+            }
+            '<' => s.push_str("&lt;"),
+            '>' => s.push_str("&gt;"),
+            _ => s.push(c),
+        }
+    }
+    s
+}
+
 fn doc_attr(out: &mut String, pad: &str, doc: &Option<String>) {
     if let Some(d) = doc {
         for line in d.lines() {
+            let line = escape_markdown(line);
             let line = if line.is_empty() {
                 String::new()
             } else {
