@@ -28,8 +28,15 @@ fi
 
 step "build tests"
 cargo test --workspace --no-run --quiet
+cargo test --workspace --benches --no-run --quiet
 
 step "run tests (private network namespace)"
 CARGO_NET_OFFLINE=true scripts/netns.sh cargo test --workspace --quiet "${extra[@]}"
+
+if [ "${#extra[@]}" -eq 0 ]; then
+  # Benchmarks as smoke tests: their equal-work checks and a short run, no timing claims.
+  step "benchmark smoke runs (private network namespace)"
+  CARGO_NET_OFFLINE=true scripts/netns.sh cargo test --workspace --benches --quiet
+fi
 
 step "all tests passed in $(( $(date +%s) - start )) s"
