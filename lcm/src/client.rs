@@ -741,7 +741,8 @@ impl Lcm {
     }
 
     /// Like [`Lcm::handle`], but waits at most `timeout` (rounded up to whole milliseconds,
-    /// capped at `i32::MAX` ms). Returns `true` if a message was handled, `false` on timeout. A
+    /// capped at `i32::MAX` ms). Returns `true` if a message arrived (and was dispatched to the
+    /// subscriptions that match its channel, possibly none), `false` on timeout. A
     /// zero timeout dispatches a message that is already waiting, if any, without blocking.
     pub fn handle_timeout(&self, timeout: Duration) -> Result<bool> {
         let mut ms = timeout.as_millis();

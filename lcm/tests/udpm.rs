@@ -224,7 +224,9 @@ fn handle_timeout_returns_false_on_timeout() {
     if !lcm::netns::enter_or_reexec("handle_timeout_returns_false_on_timeout") {
         return;
     }
-    let lcm = Lcm::new(None).unwrap();
+    // A port of its own: any packet on the group, even for a channel nobody subscribed to,
+    // makes handle_timeout return true, and other tests publish concurrently.
+    let lcm = Lcm::new(Some("udpm://239.255.76.67:7691?ttl=0")).unwrap();
     lcm.subscribe_raw("TIMEOUT_NOTHING", |_| {}).unwrap();
     let start = std::time::Instant::now();
     assert!(!lcm.handle_timeout(Duration::from_millis(100)).unwrap());

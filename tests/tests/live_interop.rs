@@ -12,8 +12,12 @@ use locoman_types::channels;
 use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t};
 
 const COUNT: usize = 10_000;
-/// A socket buffer big enough for a burst (the kernel caps it at net.core.rmem_max).
-const URL: &str = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
+/// Each test has a port of its own, so that tests running at the same time in one namespace
+/// never see each other's traffic, and a socket buffer big enough for a burst (the kernel caps
+/// it at net.core.rmem_max).
+const URL_TO_PYTHON: &str = "udpm://239.255.76.67:7681?ttl=0&recv_buf_size=4194304";
+const URL_FROM_PYTHON: &str = "udpm://239.255.76.67:7682?ttl=0&recv_buf_size=4194304";
+const URL_WRONG_TYPE: &str = "udpm://239.255.76.67:7683?ttl=0";
 
 fn python_classes() -> tempfile::TempDir {
     let dir = tempfile::tempdir().unwrap();
@@ -65,7 +69,7 @@ fn rust_to_python_10000_messages_without_loss() {
         &[
             "recv",
             "--url",
-            URL,
+            URL_TO_PYTHON,
             "--channel",
             channels::COMMAND,
             "--type",
@@ -77,7 +81,7 @@ fn rust_to_python_10000_messages_without_loss() {
         ],
         true,
     );
-    let lcm = Lcm::new(Some(URL)).unwrap();
+    let lcm = Lcm::new(Some(URL_TO_PYTHON)).unwrap();
     let mut cmd = joint_command_t::default();
     for seq in 0..COUNT as i64 {
         cmd.seq = seq;
@@ -104,7 +108,7 @@ fn python_to_rust_10000_messages_without_loss() {
         return;
     }
     let dir = python_classes();
-    let lcm = Lcm::new(Some(URL)).unwrap();
+    let lcm = Lcm::new(Some(URL_FROM_PYTHON)).unwrap();
     let (sub, rx) = lcm
         .subscribe_channel::<robot_state_t>(channels::STATE, COUNT + 100)
         .unwrap();
@@ -115,7 +119,7 @@ fn python_to_rust_10000_messages_without_loss() {
         &[
             "send",
             "--url",
-            URL,
+            URL_FROM_PYTHON,
             "--channel",
             channels::STATE,
             "--type",
@@ -159,7 +163,7 @@ fn a_message_of_another_type_is_counted_dropped_and_the_subscriber_keeps_running
     ) {
         return;
     }
-    let lcm = Lcm::new(Some(URL)).unwrap();
+    let lcm = Lcm::new(Some(URL_WRONG_TYPE)).unwrap();
     let (sub, rx) = lcm
         .subscribe_channel::<robot_state_t>(channels::STATE, 16)
         .unwrap();
