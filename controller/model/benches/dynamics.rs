@@ -4,9 +4,9 @@
 //!   cargo bench -p locoman-model --bench dynamics
 //!
 //! Each call is timed on its own (clock overhead measured and subtracted) over a fixed set of
-//! random states, written to `target/bench/dynamics-states.txt` so that the Pinocchio bench
-//! (`controller/model/bench/pinocchio/run.sh`) times the same states. When that bench has
-//! written `target/bench/pinocchio.json`, its figures and the ratios are shown and saved too.
+//! random states, written to `target/bench/dynamics-states.txt`. When the Pinocchio bench has
+//! been built (`controller/model/bench/pinocchio/run.sh`, once), this program runs it right
+//! after its own measurements on the same states, and prints and saves the ratios.
 //! Results: `target/bench/dynamics.json`.
 
 #![allow(non_snake_case)] // matrix and frame names (J, R_WB) as in the dynamics code
@@ -74,7 +74,8 @@ fn clock_overhead() -> f64 {
 }
 
 fn workspace() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..")
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    root.canonicalize().unwrap_or(root)
 }
 
 fn main() {
@@ -170,6 +171,22 @@ fn main() {
         }),
     ));
 
+    // Pinocchio in the same run, on the same states, when its bench has been built.
+    let pin_bench = out_dir.join("pinocchio-bench");
+    if !quick && pin_bench.exists() {
+        println!("running {} on the same states ...", pin_bench.display());
+        let urdf = workspace().join("robot/description/locoman.urdf");
+        let status = std::process::Command::new(&pin_bench)
+            .arg(urdf)
+            .arg(out_dir.join("dynamics-states.txt"))
+            .arg(&out_dir)
+            .arg(calls.to_string())
+            .stdout(std::process::Stdio::null())
+            .status();
+        if !status.is_ok_and(|s| s.success()) {
+            println!("the Pinocchio bench failed; rebuild it with controller/model/bench/pinocchio/run.sh");
+        }
+    }
     let pin: Option<serde_json::Value> = std::fs::read_to_string(out_dir.join("pinocchio.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
@@ -180,7 +197,13 @@ fn main() {
     );
     let mut rows = Vec::new();
     for (name, st) in &results {
-        let p = pin.as_ref().and_then(|p| p.get(*name));
+        // Ours returns the full symmetric A; Pinocchio's `crba` fills the upper triangle only.
+        let key = if *name == "crba" {
+            "crba_symmetric"
+        } else {
+            name
+        };
+        let p = pin.as_ref().and_then(|p| p.get(key));
         let pm = p.and_then(|p| p["median_ns"].as_f64());
         let pp = p.and_then(|p| p["p99_ns"].as_f64());
         let ratio = pm.map(|pm| st.median / pm);

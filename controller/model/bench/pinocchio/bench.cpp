@@ -21,6 +21,7 @@
 #include <pinocchio/parsers/urdf.hpp>
 
 #include <pinocchio/algorithm/center-of-mass.hpp>
+#include <pinocchio/algorithm/compute-all-terms.hpp>
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/jacobian.hpp>
@@ -366,6 +367,25 @@ try
     keep(acc);
   };
 
+  // The same results from Pinocchio's one-pass computeAllTerms (which also computes the centre of
+  // mass, its Jacobian, the centroidal momentum matrix and the energies): it leaves data.oMi,
+  // data.v, data.J and data.a (at a = 0, without gravity) as the frame functions need them.
+  auto op_full_cat = [&](size_t i) {
+    const State & s = st(i);
+    pin::computeAllTerms(model, data, s.q_pin, s.v_pin);
+    symmetrize(data.M);
+    for (int k = 0; k < 6; ++k)
+    {
+      pin::getFrameJacobian(model, data, frames[k], pin::LOCAL_WORLD_ALIGNED, J[k]);
+      acc[k] = pin::getFrameClassicalAcceleration(model, data, frames[k], pin::LOCAL_WORLD_ALIGNED);
+    }
+    keep(data.M);
+    keep(data.nle);
+    keep(data.g);
+    keep(J);
+    keep(acc);
+  };
+
   // ---- Sanity check on state 0 ----
   const State & s0 = states[0];
   const double total_mass = pin::computeTotalMass(model);
@@ -400,16 +420,21 @@ try
 
   // full_update must give the same as the separate calls.
   {
-    data = pin::Data(model); // nothing left over from the calls above
-    op_full(0);
-    double err = (data.M - M0).cwiseAbs().maxCoeff();
-    err = std::max(err, (data.nle - nle0).cwiseAbs().maxCoeff());
-    err = std::max(err, (data.g - g0).cwiseAbs().maxCoeff());
-    for (int k = 0; k < 6; ++k)
-    {
-      err = std::max(err, (J[k] - J0[k]).cwiseAbs().maxCoeff());
-      err = std::max(err, (acc[k].toVector() - jdot0_pin[k]).cwiseAbs().maxCoeff());
-    }
+    double err = 0.0;
+    auto check_full = [&](auto && op) {
+      data = pin::Data(model); // nothing left over from the calls above
+      op(0);
+      err = std::max(err, (data.M - M0).cwiseAbs().maxCoeff());
+      err = std::max(err, (data.nle - nle0).cwiseAbs().maxCoeff());
+      err = std::max(err, (data.g - g0).cwiseAbs().maxCoeff());
+      for (int k = 0; k < 6; ++k)
+      {
+        err = std::max(err, (J[k] - J0[k]).cwiseAbs().maxCoeff());
+        err = std::max(err, (acc[k].toVector() - jdot0_pin[k]).cwiseAbs().maxCoeff());
+      }
+    };
+    check_full(op_full);
+    check_full(op_full_cat);
     // And the separate frame_jacobians_x6 / jdot_v_x6 sequences too.
     op_jac(0);
     for (int k = 0; k < 6; ++k)
@@ -492,6 +517,7 @@ try
     "frame_jacobians_x6_update_frame_placements", time_calls(calls, overhead, op_jac_ufp));
   results.emplace_back("jdot_v_x6", time_calls(calls, overhead, op_jdot));
   results.emplace_back("full_update", time_calls(calls, overhead, op_full));
+  results.emplace_back("full_update_compute_all_terms", time_calls(calls, overhead, op_full_cat));
 
   std::printf(
     "\nPinocchio %s dynamics, %zu calls per row, ns per call (clock overhead %.0f ns subtracted)\n",

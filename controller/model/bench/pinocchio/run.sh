@@ -91,7 +91,7 @@ if [[ "${PIN_BENCH_PRECOMPILED:-0}" == 1 ]]; then
   OPT+=(-DPINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION)
   MODE="precompiled (algorithms from libpinocchio_default.so)"
 fi
-# shellcheck disable=SC2206
+# shellcheck disable=SC2206,SC2054  # $DEFS splits on purpose; -Wl,-rpath,DIR has commas on purpose
 CMD=(g++ -std=c++17 "${OPT[@]}" $DEFS
   "-DPIN_BENCH_CXXFLAGS=\"${OPT[*]}\""
   -I"$PREFIX/include" -I"$PREFIX/include/eigen3" -I"$PREFIX/include/urdfdom_headers" -I"$PREFIX/include/urdfdom"
