@@ -25,6 +25,7 @@
 //! assert!((tau[0] - (-3.0)).abs() < 1e-12); // 30 * (0 - 0.1)
 //! ```
 
+pub mod backend;
 pub mod gate;
 pub mod limits;
 pub mod pd;
