@@ -1,13 +1,19 @@
 //! Robot-side runtime of the LocoMan stack: what stands between LCM commands and actuators.
 //!
-//! Today this crate holds the two pieces every backend (hardware or the MuJoCo sim-bridge)
-//! shares, written so that they cannot allocate or panic in the 2 kHz loop:
+//! One runtime for every backend, so that simulation exercises the code path the robot runs:
 //!
+//! - [`backend::Backend`]: what hardware, the MuJoCo sim-bridge and [`fake::FakeBackend`]
+//!   implement (read sensors, write actuators, step, safe stop).
+//! - [`runtime::Runtime`]: safety modes and the arming sequence, the command watchdog, soft
+//!   limits and clamps, and the `robot_state_t` it reports — no I/O, no clock of its own.
 //! - [`gate::CommandGate`]: decides whether a received `joint_command_t` may reach the servo
 //!   loop, and counts every refusal by reason (the `REJECT_*` indices of `robot_state_t`).
 //! - [`pd`]: the joint-level PD law of appendix eq. (9),
 //!   τ = τ̄ + Kp(q̄ − q) + Kd(q̄̇ − q̇), clamped to the joint's torque limit, and the damping law
 //!   τ = −Kd_damp·q̇ the watchdog falls back to.
+//! - [`node`]: the process loop over LCM, realtime or lockstep.
+//!
+//! Nothing in the servo path allocates or panics.
 //!
 //! ```
 //! use locoman_robot::{gate::{CommandGate, GateConfig}, limits::JointLimits, pd};
@@ -26,9 +32,12 @@
 //! ```
 
 pub mod backend;
+pub mod fake;
 pub mod gate;
 pub mod limits;
+pub mod node;
 pub mod pd;
+pub mod runtime;
 
 /// Number of joints in every command and state array.
 pub const NUM_JOINTS: usize = locoman_types::joints::NUM_JOINTS;

@@ -1,0 +1,245 @@
+//! The robot-side process loop over LCM: subscribe `LOCOMAN_COMMAND` and `LOCOMAN_ESTOP`, run
+//! the servo loop on a [`Backend`], publish `LOCOMAN_STATE` every control period (and
+//! `LOCOMAN_SIM_TRUTH` when the backend has ground truth).
+//!
+//! Pacing:
+//! - [`Pacing::Realtime`]: servo ticks follow the wall clock; late ticks are counted as
+//!   overruns and the tick period is recorded for jitter statistics.
+//! - [`Pacing::Lockstep`]: after publishing state k the loop waits (in wall time, at most
+//!   `answer_timeout`) for the command answering k, then runs the servo ticks of one control
+//!   period. Time is the backend's (simulation) time, so runs are deterministic; a missing answer
+//!   is not special: the runtime's watchdog sees no new command, exactly as on the robot.
+//!
+//! Incoming messages are handled by LCM callbacks that feed the [`Runtime`] directly, stamped
+//! with the backend time of the tick they arrive in. Nothing allocates per tick after start-up.
+
+use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use locoman_types::channels;
+use locoman_types::locoman::{robot_state_t, sim_truth_t};
+
+use crate::backend::{ActuatorCommand, Backend, BackendError, Sensors};
+use crate::runtime::Runtime;
+
+/// How the loop is paced.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Pacing {
+    /// Follow the wall clock.
+    Realtime,
+    /// Wait for the answer to each state (at most `answer_timeout` of wall time).
+    Lockstep { answer_timeout: Duration },
+}
+
+/// Loop settings.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NodeConfig {
+    pub pacing: Pacing,
+    /// Servo ticks per control period (state message). Default 5: 2 kHz servo, 400 Hz states.
+    pub servo_per_control: u32,
+    /// Stop after this much backend time, µs (`None`: until `stop` is set).
+    pub duration_us: Option<i64>,
+    /// Keep this many realtime tick periods for the jitter statistics. Default 200 000.
+    pub jitter_samples: usize,
+}
+
+impl Default for NodeConfig {
+    fn default() -> Self {
+        NodeConfig {
+            pacing: Pacing::Lockstep {
+                answer_timeout: Duration::from_millis(100),
+            },
+            servo_per_control: 5,
+            duration_us: None,
+            jitter_samples: 200_000,
+        }
+    }
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default)]
+pub struct RunStats {
+    pub servo_ticks: u64,
+    pub states_published: u64,
+    /// Lockstep: states whose answer did not arrive within the timeout.
+    pub unanswered_states: u64,
+    /// Realtime: ticks that started more than one servo period late.
+    pub overruns: u64,
+    /// Realtime: measured tick periods, ns (up to `jitter_samples`).
+    pub tick_periods_ns: Vec<u64>,
+    /// Wall time of the run.
+    pub wall: Duration,
+    /// Backend time at the end, µs.
+    pub end_time_us: i64,
+}
+
+/// Why the loop stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum NodeError {
+    #[error(transparent)]
+    Lcm(#[from] lcm::Error),
+    #[error(transparent)]
+    Backend(#[from] BackendError),
+}
+
+/// Runs the robot side until the duration is reached or `stop` is set. On every exit path the
+/// backend is left safe (`safe_stop`).
+pub fn run<B: Backend>(
+    backend: &mut B,
+    runtime: Runtime,
+    lcm: &lcm::Lcm,
+    config: &NodeConfig,
+    stop: &AtomicBool,
+) -> Result<(RunStats, Runtime), NodeError> {
+    let shared = Arc::new(Mutex::new(runtime));
+    let now_us = Arc::new(AtomicI64::new(0));
+    let subs = subscribe(lcm, &shared, &now_us)?;
+    let result = run_loop(backend, &shared, &now_us, lcm, config, stop);
+    backend.safe_stop();
+    for s in subs {
+        lcm.unsubscribe(s)?;
+    }
+    let runtime = Arc::try_unwrap(shared)
+        .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
+        .unwrap_or_else(|arc| arc.lock().unwrap_or_else(|p| p.into_inner()).clone());
+    result.map(|stats| (stats, runtime))
+}
+
+fn subscribe(
+    lcm: &lcm::Lcm,
+    shared: &Arc<Mutex<Runtime>>,
+    now_us: &Arc<AtomicI64>,
+) -> Result<Vec<lcm::Subscription>, NodeError> {
+    let (rt, now) = (shared.clone(), now_us.clone());
+    let cmd = lcm.subscribe_raw(channels::COMMAND, move |m| {
+        let mut rt = rt.lock().unwrap_or_else(|p| p.into_inner());
+        // A refusal is counted by reason inside the runtime and reported in robot_state_t.
+        let _ = rt.handle_command_bytes(m.data, now.load(Ordering::Relaxed));
+    })?;
+    // Commands come in bursts only when a controller catches up; keep them all.
+    lcm.set_queue_capacity(&cmd, 1000)?;
+    let (rt, now) = (shared.clone(), now_us.clone());
+    let safety = lcm.subscribe_raw(channels::ESTOP, move |m| {
+        let mut rt = rt.lock().unwrap_or_else(|p| p.into_inner());
+        let _ = rt.handle_safety_bytes(m.data, now.load(Ordering::Relaxed));
+    })?;
+    Ok(vec![cmd, safety])
+}
+
+fn run_loop<B: Backend>(
+    backend: &mut B,
+    shared: &Arc<Mutex<Runtime>>,
+    now_us: &AtomicI64,
+    lcm: &lcm::Lcm,
+    config: &NodeConfig,
+    stop: &AtomicBool,
+) -> Result<RunStats, NodeError> {
+    let period_us = backend.servo_period_us();
+    let period = Duration::from_micros(period_us as u64);
+    let mut stats = RunStats {
+        tick_periods_ns: Vec::with_capacity(config.jitter_samples),
+        ..RunStats::default()
+    };
+    let mut sensors = Sensors::default();
+    let mut act = ActuatorCommand::default();
+    let mut state = robot_state_t::default();
+    let mut truth = sim_truth_t::default();
+    let start = Instant::now();
+    let mut next_tick = start;
+    let mut last_tick = start;
+    backend.read(&mut sensors)?;
+    let end_us = config.duration_us.map(|d| sensors.time_us + d);
+
+    'outer: loop {
+        // One control period: publish the state, (lockstep) wait for its answer, then the
+        // servo ticks of the period.
+        now_us.store(sensors.time_us, Ordering::Relaxed);
+        let seq = {
+            let mut rt = shared.lock().unwrap_or_else(|p| p.into_inner());
+            rt.fill_state(&sensors, &mut state);
+            state.seq
+        };
+        lcm.publish_message(channels::STATE, &state)?;
+        if backend.ground_truth(&mut truth) {
+            truth.state_seq = seq;
+            lcm.publish_message(channels::SIM_TRUTH, &truth)?;
+        }
+        stats.states_published += 1;
+
+        if let Pacing::Lockstep { answer_timeout } = config.pacing {
+            let deadline = Instant::now() + answer_timeout;
+            loop {
+                if shared
+                    .lock()
+                    .unwrap_or_else(|p| p.into_inner())
+                    .has_answer_to(seq)
+                {
+                    break;
+                }
+                let now = Instant::now();
+                if now >= deadline || stop.load(Ordering::Relaxed) {
+                    stats.unanswered_states += 1;
+                    break;
+                }
+                lcm.handle_timeout(deadline - now)?;
+            }
+        }
+
+        for _ in 0..config.servo_per_control {
+            if stop.load(Ordering::Relaxed) || end_us.is_some_and(|e| sensors.time_us >= e) {
+                break 'outer;
+            }
+            if config.pacing == Pacing::Realtime {
+                let now = Instant::now();
+                if now < next_tick {
+                    sleep_until(next_tick);
+                } else if now - next_tick > period {
+                    stats.overruns += 1;
+                    next_tick = now;
+                }
+                let t = Instant::now();
+                if stats.tick_periods_ns.len() < stats.tick_periods_ns.capacity()
+                    && stats.servo_ticks > 0
+                {
+                    stats
+                        .tick_periods_ns
+                        .push((t - last_tick).as_nanos() as u64);
+                }
+                last_tick = t;
+                next_tick += period;
+                // Take whatever has arrived, without waiting.
+                while lcm.handle_timeout(Duration::ZERO)? {}
+            }
+            now_us.store(sensors.time_us, Ordering::Relaxed);
+            shared
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .servo_tick(&sensors, &mut act);
+            backend.write(&act)?;
+            backend.step()?;
+            backend.read(&mut sensors)?;
+            stats.servo_ticks += 1;
+        }
+        if config.pacing != Pacing::Realtime {
+            // Messages that arrived during the ticks (e-stops, late commands).
+            while lcm.handle_timeout(Duration::ZERO)? {}
+        }
+    }
+    stats.wall = start.elapsed();
+    stats.end_time_us = sensors.time_us;
+    Ok(stats)
+}
+
+/// Sleeps until `t`: the OS sleep for all but the last 100 µs, then a spin, so that ticks start
+/// within a few µs of their time.
+fn sleep_until(t: Instant) {
+    let spin = Duration::from_micros(100);
+    let now = Instant::now();
+    if t > now + spin {
+        std::thread::sleep(t - now - spin);
+    }
+    while Instant::now() < t {
+        std::hint::spin_loop();
+    }
+}
