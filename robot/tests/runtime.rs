@@ -155,11 +155,8 @@ fn damping_torque_is_minus_kd_times_velocity() {
     r.rt.servo_tick(&r.sensors, &mut r.act);
     assert_eq!(r.act.mode, ActuatorMode::Damping);
     let kd = RuntimeConfig::default().kd_damp;
-    for i in 0..18 {
-        assert!(
-            (r.act.tau[i] + kd[i] * r.sensors.qd[i]).abs() < 1e-12,
-            "joint {i}"
-        );
+    for (i, ((tau, kd), qd)) in r.act.tau.iter().zip(kd).zip(r.sensors.qd).enumerate() {
+        assert!((tau + kd * qd).abs() < 1e-12, "joint {i}");
     }
 }
 
