@@ -1,0 +1,248 @@
+//! The robot-side node over real LCM (private network namespace), on the fake backend: every kind
+//! of bad command is refused, counted by reason and never reaches the actuators; lockstep runs
+//! are deterministic.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+use lcm::Lcm;
+use locoman_robot::fake::FakeBackend;
+use locoman_robot::gate::Reject;
+use locoman_robot::limits::JointLimits;
+use locoman_robot::node::{self, NodeConfig, Pacing, RunStats};
+use locoman_robot::runtime::{Runtime, RuntimeConfig};
+use locoman_types::channels;
+use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t};
+use locoman_types::Message;
+
+/// What the scripted peer sends at one state, besides the good answer that always follows.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Bad {
+    None,
+    Nan,
+    Inf,
+    NegativeKp,
+    Stale,
+    Replayed,
+    OtherType,
+    Truncated,
+}
+
+/// Torque every bad command asks for; the good ones never come near it.
+const BAD_TAU: f64 = 25.0;
+const BAD_AT: i64 = 100;
+
+struct Outcome {
+    stats: RunStats,
+    runtime: Runtime,
+    states: Vec<Vec<u8>>,
+    max_tau: f64,
+}
+
+/// Runs the node (fake backend, lockstep) for `duration_us` with a scripted peer that arms the
+/// robot, answers every state with a gentle hold command, and sends `bad` once at state BAD_AT.
+fn scenario(url: &'static str, bad: Bad, duration_us: i64) -> Outcome {
+    let done = Arc::new(AtomicBool::new(false));
+    let peer_done = done.clone();
+    let peer = std::thread::spawn(move || peer(url, bad, &peer_done));
+    // Let the peer subscribe before the first state.
+    std::thread::sleep(Duration::from_millis(50));
+    let lcm = Lcm::new(Some(url)).unwrap();
+    let mut backend = FakeBackend::new(500, [0.2; 18]);
+    let runtime = Runtime::new(
+        RuntimeConfig::default(),
+        JointLimits::symmetric(3.0, 30.0, 30.0, 200.0, 10.0),
+    )
+    .unwrap();
+    let config = NodeConfig {
+        pacing: Pacing::Lockstep {
+            answer_timeout: Duration::from_millis(500),
+        },
+        duration_us: Some(duration_us),
+        ..NodeConfig::default()
+    };
+    let stop = AtomicBool::new(false);
+    let (stats, runtime) = node::run(&mut backend, runtime, &lcm, &config, &stop).unwrap();
+    done.store(true, Ordering::SeqCst);
+    let (states, max_tau) = peer.join().unwrap();
+    Outcome {
+        stats,
+        runtime,
+        states,
+        max_tau,
+    }
+}
+
+fn peer(url: &str, bad: Bad, done: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
+    let lcm = Lcm::new(Some(url)).unwrap();
+    let (sub, rx) = lcm
+        .subscribe_channel::<robot_state_t>(channels::STATE, 1000)
+        .unwrap();
+    lcm.set_queue_capacity(&sub, 1000).unwrap();
+    let raw = Arc::new(std::sync::Mutex::new(Vec::new()));
+    let raw_in = raw.clone();
+    lcm.subscribe_raw(channels::STATE, move |m| {
+        raw_in.lock().unwrap().push(m.data.to_vec())
+    })
+    .unwrap();
+    let mut seq = 0;
+    let mut max_tau = 0.0f64;
+    let mut armed = false;
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while !done.load(Ordering::SeqCst) && Instant::now() < deadline {
+        lcm.handle_timeout(Duration::from_millis(20)).unwrap();
+        while let Ok(state) = rx.try_recv() {
+            max_tau = state.tau_cmd.iter().fold(max_tau, |m, t| m.max(t.abs()));
+            let mut good = joint_command_t {
+                seq: seq + 1,
+                state_seq: state.seq,
+                q_des: [0.2; 18],
+                kp: [5.0; 18],
+                kd: [0.2; 18],
+                enable: true,
+                ..Default::default()
+            };
+            if state.seq == BAD_AT && bad != Bad::None {
+                let mut b = good.clone();
+                b.tau_ff = [BAD_TAU; 18];
+                let bytes = match bad {
+                    Bad::Nan => {
+                        b.qd_des[4] = f64::NAN;
+                        b.encode_to_vec().unwrap()
+                    }
+                    Bad::Inf => {
+                        b.kd[7] = f64::INFINITY;
+                        b.encode_to_vec().unwrap()
+                    }
+                    Bad::NegativeKp => {
+                        b.kp[2] = -1.0;
+                        b.encode_to_vec().unwrap()
+                    }
+                    Bad::Stale => {
+                        b.state_seq = state.seq - 10;
+                        b.encode_to_vec().unwrap()
+                    }
+                    Bad::Replayed => {
+                        b.seq = seq; // the seq of the command already accepted
+                        b.encode_to_vec().unwrap()
+                    }
+                    Bad::OtherType => state.encode_to_vec().unwrap(),
+                    Bad::Truncated => {
+                        let full = b.encode_to_vec().unwrap();
+                        full[..full.len() / 2].to_vec()
+                    }
+                    Bad::None => unreachable!(),
+                };
+                lcm.publish(channels::COMMAND, &bytes).unwrap();
+            }
+            seq += 1;
+            good.seq = seq;
+            lcm.publish_message(channels::COMMAND, &good).unwrap();
+            if !armed {
+                let arm = estop_t {
+                    action: estop_t::ACTION_ARM,
+                    source: "test peer".into(),
+                    ..Default::default()
+                };
+                lcm.publish_message(channels::ESTOP, &arm).unwrap();
+                armed = true;
+            }
+        }
+    }
+    let states = raw.lock().unwrap().clone();
+    (states, max_tau)
+}
+
+fn check_rejected(url: &'static str, bad: Bad, reason: Reject) {
+    let out = scenario(url, bad, 500_000);
+    let rejected = out.runtime.gate().rejected();
+    let mut expected = [0i64; 8];
+    expected[reason as usize] = 1;
+    assert_eq!(rejected, &expected, "{bad:?}: refusals by reason");
+    assert!(
+        out.max_tau < BAD_TAU / 2.0,
+        "{bad:?} reached the actuators: |tau| up to {}",
+        out.max_tau
+    );
+    assert_eq!(
+        out.stats.unanswered_states, 0,
+        "the peer answered every state"
+    );
+    // The last state reports the count too.
+    let last = robot_state_t::decode(out.states.last().unwrap()).unwrap();
+    assert_eq!(last.commands_rejected[reason as usize], 1);
+    assert_eq!(last.mode, robot_state_t::MODE_ARMED);
+}
+
+macro_rules! netns_test {
+    ($name:ident, $body:block) => {
+        #[test]
+        fn $name() {
+            if !lcm::netns::enter_or_reexec(stringify!($name)) {
+                return;
+            }
+            $body
+        }
+    };
+}
+
+netns_test!(nan_command_is_rejected_and_never_applied, {
+    check_rejected(
+        "udpm://239.255.76.67:7701?ttl=0",
+        Bad::Nan,
+        Reject::NonFinite,
+    );
+});
+netns_test!(inf_command_is_rejected_and_never_applied, {
+    check_rejected(
+        "udpm://239.255.76.67:7702?ttl=0",
+        Bad::Inf,
+        Reject::NonFinite,
+    );
+});
+netns_test!(negative_kp_is_rejected_and_never_applied, {
+    check_rejected(
+        "udpm://239.255.76.67:7703?ttl=0",
+        Bad::NegativeKp,
+        Reject::BadGains,
+    );
+});
+netns_test!(stale_command_is_rejected_and_never_applied, {
+    check_rejected("udpm://239.255.76.67:7704?ttl=0", Bad::Stale, Reject::Stale);
+});
+netns_test!(replayed_seq_is_rejected_and_never_applied, {
+    check_rejected(
+        "udpm://239.255.76.67:7705?ttl=0",
+        Bad::Replayed,
+        Reject::Replayed,
+    );
+});
+netns_test!(another_type_on_the_command_channel_is_rejected, {
+    check_rejected(
+        "udpm://239.255.76.67:7706?ttl=0",
+        Bad::OtherType,
+        Reject::WrongType,
+    );
+});
+netns_test!(truncated_packet_is_rejected_and_never_applied, {
+    check_rejected(
+        "udpm://239.255.76.67:7707?ttl=0",
+        Bad::Truncated,
+        Reject::Malformed,
+    );
+});
+
+netns_test!(lockstep_runs_are_bit_identical, {
+    let a = scenario("udpm://239.255.76.67:7708?ttl=0", Bad::None, 300_000);
+    let b = scenario("udpm://239.255.76.67:7708?ttl=0", Bad::None, 300_000);
+    assert_eq!(
+        a.states.len(),
+        121,
+        "120 periods of 2.5 ms plus the first state"
+    );
+    assert_eq!(a.states, b.states, "the two state streams differ");
+    let last = robot_state_t::decode(a.states.last().unwrap()).unwrap();
+    assert_eq!(last.utime, 300_000);
+    assert_eq!(last.commands_accepted, 120);
+});
