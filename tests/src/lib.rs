@@ -19,6 +19,8 @@ use lcm_gen_rs::TypeSet;
 use rand::Rng;
 use serde_json::{Map, Value};
 
+pub mod stand;
+
 /// The torture types.
 pub mod generated {
     include!(concat!(env!("OUT_DIR"), "/mod.rs"));

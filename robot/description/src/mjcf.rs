@@ -21,6 +21,10 @@
 //! - The free joint (`<freejoint name="base"/>`) has `qpos` = (position, quaternion w x y z) of
 //!   the base frame in the world and `qvel` = (linear velocity of the base origin in the WORLD
 //!   frame, angular velocity in the BASE frame).
+//! - The IMU (with [`RobotMjcf::imu_frame`]) is a site [`IMU_SITE`] at that frame carrying the
+//!   sensors [`IMU_QUAT_SENSOR`] (`framequat`: site to world, w x y z), [`IMU_GYRO_SENSOR`]
+//!   (`gyro`: angular velocity, site frame) and [`IMU_ACC_SENSOR`] (`accelerometer`: specific
+//!   force, site frame, +g on z at rest), in that order in `sensordata`.
 
 use crate::{Description, Shape};
 use nalgebra::{Isometry3, Vector3};
@@ -86,6 +90,15 @@ impl World {
     }
 }
 
+/// Name of the IMU site (see [`RobotMjcf::imu_frame`]).
+pub const IMU_SITE: &str = "imu";
+/// Name of the IMU orientation sensor (`framequat` of [`IMU_SITE`], 4 values w x y z).
+pub const IMU_QUAT_SENSOR: &str = "imu_quat";
+/// Name of the IMU rate gyro (`gyro` at [`IMU_SITE`], 3 values, rad/s, site frame).
+pub const IMU_GYRO_SENSOR: &str = "imu_gyro";
+/// Name of the IMU accelerometer (`accelerometer` at [`IMU_SITE`], 3 values, m/s², site frame).
+pub const IMU_ACC_SENSOR: &str = "imu_acc";
+
 /// Options of the robot's MJCF.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RobotMjcf {
@@ -100,6 +113,17 @@ pub struct RobotMjcf {
     pub armature: f64,
     /// Viscous damping of every hinge, N·m·s/rad. Default 0 (the URDF has none).
     pub damping: f64,
+    /// Armature per joint, kg·m², in description joint order (joint `k` = body `k + 1`),
+    /// overriding [`RobotMjcf::armature`]; joints past its end use the scalar. Default empty.
+    pub joint_armature: Vec<f64>,
+    /// Damping per joint, N·m·s/rad, in description joint order, overriding
+    /// [`RobotMjcf::damping`] like `joint_armature`. Default empty.
+    pub joint_damping: Vec<f64>,
+    /// Put an IMU at this frame (e.g. `"trunk"`): a site [`IMU_SITE`] with the sensors
+    /// [`IMU_QUAT_SENSOR`], [`IMU_GYRO_SENSOR`] and [`IMU_ACC_SENSOR`]. Default `None`. A name
+    /// that is not a frame of the description leaves the site out, so MuJoCo refuses the
+    /// document (unknown site).
+    pub imu_frame: Option<String>,
     /// Emit the URDF collision shapes as geoms (default true).
     pub collisions: bool,
     /// Let the robot's geoms collide with each other (default false: they touch only the world,
@@ -120,6 +144,9 @@ impl Default for RobotMjcf {
             base_pos: [0.0, 0.0, 0.45],
             armature: 0.0,
             damping: 0.0,
+            joint_armature: Vec::new(),
+            joint_damping: Vec::new(),
+            imu_frame: None,
             collisions: true,
             self_collisions: false,
             sites: false,
@@ -232,13 +259,16 @@ fn write_body(xml: &mut String, desc: &Description, opts: &RobotMjcf, b: usize, 
             } else {
                 " limited=\"false\"".to_string()
             };
+            let k = b - 1;
+            let armature = opts.joint_armature.get(k).copied().unwrap_or(opts.armature);
+            let damping = opts.joint_damping.get(k).copied().unwrap_or(opts.damping);
             let _ = writeln!(
                 xml,
                 "{ind}  <joint name=\"{}\" type=\"hinge\" axis=\"{}\"{range} armature=\"{}\" damping=\"{}\"/>",
                 joint.name,
                 vec3(&joint.axis),
-                num(opts.armature),
-                num(opts.damping)
+                num(armature),
+                num(damping)
             );
         }
     }
@@ -294,6 +324,15 @@ fn write_body(xml: &mut String, desc: &Description, opts: &RobotMjcf, b: usize, 
             );
         }
     }
+    if let Some(imu) = &opts.imu_frame {
+        for f in desc.frames.iter().filter(|f| f.body == b && &f.name == imu) {
+            let _ = writeln!(
+                xml,
+                "{ind}  <site name=\"{IMU_SITE}\"{} size=\"0.01\"/>",
+                placement(&f.placement)
+            );
+        }
+    }
     if opts.sites {
         for f in desc.frames.iter().filter(|f| f.body == b) {
             let _ = writeln!(
@@ -313,7 +352,8 @@ fn write_body(xml: &mut String, desc: &Description, opts: &RobotMjcf, b: usize, 
 }
 
 /// A complete MJCF document: the world with the robot in it, `angle="radian"`,
-/// `inertiafromgeom="false"`, and the actuators when [`RobotMjcf::actuators`] is set.
+/// `inertiafromgeom="false"`, the actuators when [`RobotMjcf::actuators`] is set and the IMU
+/// sensors when [`RobotMjcf::imu_frame`] is.
 pub fn document(desc: &Description, world: &World, opts: &RobotMjcf) -> String {
     let head = "  <compiler angle=\"radian\" autolimits=\"true\" inertiafromgeom=\"false\"/>\n";
     let mut tail = String::new();
@@ -333,6 +373,19 @@ pub fn document(desc: &Description, world: &World, opts: &RobotMjcf) -> String {
             );
         }
         let _ = writeln!(tail, "  </actuator>");
+    }
+    if opts.imu_frame.is_some() {
+        let _ = writeln!(tail, "  <sensor>");
+        let _ = writeln!(
+            tail,
+            "    <framequat name=\"{IMU_QUAT_SENSOR}\" objtype=\"site\" objname=\"{IMU_SITE}\"/>"
+        );
+        let _ = writeln!(tail, "    <gyro name=\"{IMU_GYRO_SENSOR}\" site=\"{IMU_SITE}\"/>");
+        let _ = writeln!(
+            tail,
+            "    <accelerometer name=\"{IMU_ACC_SENSOR}\" site=\"{IMU_SITE}\"/>"
+        );
+        let _ = writeln!(tail, "  </sensor>");
     }
     world.render(&desc.name, head, &robot_body(desc, opts), &tail)
 }
@@ -364,6 +417,57 @@ mod tests {
         );
         assert!(vz.abs() < 1e-3, "ball still moving at {vz} m/s");
         assert!((data.ffi().time - 2.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn per_joint_armature_and_damping_and_the_imu_reach_mujoco() {
+        let desc = Description::locoman();
+        let n = desc.num_joints();
+        let opts = RobotMjcf {
+            armature: 0.5,
+            damping: 0.25,
+            // One entry short: the last joint falls back to the scalars.
+            joint_armature: (0..n - 1).map(|k| 0.001 * (k + 1) as f64).collect(),
+            joint_damping: (0..n - 1).map(|k| 0.01 * (k + 1) as f64).collect(),
+            imu_frame: Some("trunk".to_string()),
+            ..RobotMjcf::default()
+        };
+        let xml = document(&desc, &World::default(), &opts);
+        let model = MjModel::from_xml_string(&xml).unwrap_or_else(|e| panic!("{e}\n{xml}"));
+        let index = mujoco_joint_index(&desc);
+        for k in 0..n {
+            let dof = 6 + index[k];
+            let (a, d) = if k < n - 1 {
+                (0.001 * (k + 1) as f64, 0.01 * (k + 1) as f64)
+            } else {
+                (0.5, 0.25)
+            };
+            assert_eq!(model.dof_armature()[dof], a, "joint {k}");
+            assert_eq!(model.dof_damping()[dof], d, "joint {k}");
+        }
+        assert_eq!(model.ffi().nsensor, 3);
+        assert_eq!(model.ffi().nsensordata, 10);
+        let site = model.name_to_id(MjtObjBase::mjOBJ_SITE, IMU_SITE).unwrap();
+        assert_eq!(model.site_bodyid()[site], 1, "on the trunk");
+        for (name, adr) in [(IMU_QUAT_SENSOR, 0), (IMU_GYRO_SENSOR, 4), (IMU_ACC_SENSOR, 7)] {
+            let id = model.name_to_id(MjtObjBase::mjOBJ_SENSOR, name).unwrap();
+            assert_eq!(model.sensor_adr()[id], adr, "{name}");
+        }
+        // Dropped from rest with every joint inside its limits, the robot falls freely: the
+        // accelerometer measures no specific force (standing on the floor it reads +g on z:
+        // sim-bridge tests).
+        let mut data = MjData::new(&model);
+        for j in 1..model.ffi().njnt as usize {
+            let [lo, hi] = model.jnt_range()[j];
+            data.qpos_mut()[model.jnt_qposadr()[j] as usize] = 0.5 * (lo + hi);
+        }
+        data.forward();
+        let s = data.sensordata();
+        assert_eq!(&s[..4], &[1.0, 0.0, 0.0, 0.0]);
+        assert!(s[4..].iter().all(|v| v.abs() < 1e-9), "{s:?}");
+        // Without the option the document has no IMU.
+        let plain = document(&desc, &World::default(), &RobotMjcf::default());
+        assert!(!plain.contains("<sensor>") && !plain.contains(IMU_SITE));
     }
 
     #[test]
