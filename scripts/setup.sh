@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs what the project needs and is missing; quick when nothing is missing.
 #   - Debian/Ubuntu packages (apt): libclang for bindgen, glib for liblcm, a JDK for the lcm-spy jar,
+#     EGL with Mesa's software driver for headless MuJoCo pictures (locoman-sim --snapshot),
 #     iproute2/util-linux for the private network namespaces the tests use.
 #   - .venv/ with the pinned Python wheels: lcm (C library, lcm-gen, lcm-spy), mujoco, dynamixel-sdk.
 #   - .deps/mujoco/lib: the link folder mujoco-rs wants (libmujoco.so + libmujoco.so.<version>).
@@ -13,7 +14,7 @@ cd "$root"
 say() { printf '[setup] %s\n' "$*"; }
 
 # --- system packages --------------------------------------------------------------------------
-apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv)
+apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv libegl1 libgl1-mesa-dri)
 command -v javac >/dev/null 2>&1 || apt_packages+=(default-jdk-headless)
 command -v cc >/dev/null 2>&1 || apt_packages+=(build-essential)
 

@@ -9,6 +9,11 @@ fn main() {
     if let Ok(dir) = std::env::var("DEP_LCM_LIBDIR") {
         println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
     }
+    // And libmujoco, for the simulation scenarios (MUJOCO_DYNAMIC_LINK_DIR: .cargo/config.toml).
+    println!("cargo:rerun-if-env-changed=MUJOCO_DYNAMIC_LINK_DIR");
+    if let Ok(dir) = std::env::var("MUJOCO_DYNAMIC_LINK_DIR") {
+        println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
+    }
     let out = PathBuf::from(std::env::var_os("OUT_DIR").expect("cargo sets OUT_DIR"));
     let options = lcm_gen_rs::Options { json: true };
     if let Err(e) = lcm_gen_rs::build::generate_dir("lcm", &out, &options) {

@@ -20,7 +20,36 @@ pub struct JointLimits {
     pub kd_max: [f64; NUM_JOINTS],
 }
 
+/// Largest gains a command may carry, by joint group: leg motors (the MIT-protocol range of
+/// the Go1/CubeMars class is 0..500 N·m/rad and 0..5 N·m·s/rad at the motor; the runtime allows
+/// up to 20 for the damping of a stiff stance) and arm servos (XC330, whose effort is 0.9 N·m).
+const KP_MAX_LEG: f64 = 500.0;
+const KD_MAX_LEG: f64 = 20.0;
+const KP_MAX_ARM: f64 = 50.0;
+const KD_MAX_ARM: f64 = 2.0;
+
 impl JointLimits {
+    /// The limits of the robot description (URDF position, velocity and effort limits), with
+    /// the gain limits of the joint group (legs: message joints 0..11, arms 12..17).
+    pub fn from_description(desc: &locoman_description::Description) -> JointLimits {
+        let mut l = JointLimits::symmetric(1.0, 1.0, 1.0, 1.0, 1.0);
+        for b in &desc.bodies[1..] {
+            let Some(j) = b.joint.as_ref() else { continue };
+            let i = j.message_index;
+            if i >= NUM_JOINTS {
+                continue;
+            }
+            l.q_min[i] = j.limits.lower;
+            l.q_max[i] = j.limits.upper;
+            l.qd_max[i] = j.limits.velocity;
+            l.tau_max[i] = j.limits.effort;
+            let leg = i < 12;
+            l.kp_max[i] = if leg { KP_MAX_LEG } else { KP_MAX_ARM };
+            l.kd_max[i] = if leg { KD_MAX_LEG } else { KD_MAX_ARM };
+        }
+        l
+    }
+
     /// The same limits on every joint: positions in ±`q`, and the given maxima (for tests and
     /// simple fixtures).
     pub fn symmetric(q: f64, qd_max: f64, tau_max: f64, kp_max: f64, kd_max: f64) -> JointLimits {

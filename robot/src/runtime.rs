@@ -63,8 +63,9 @@ pub enum EstopBehavior {
 /// Runtime settings; every default is documented on its field.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RuntimeConfig {
-    /// No valid command for this long in ARMED → DAMPING, µs. Default 50 000 (50 ms = 20
-    /// control periods at 400 Hz).
+    /// No valid command for this long in ARMED → DAMPING, µs. Default 45 000: the watchdog
+    /// trips at the first servo tick after it, and the next 400 Hz state reports the damping,
+    /// so `robot_state_t` shows DAMPING at most 50 ms after the last valid command.
     pub watchdog_timeout_us: i64,
     /// Damping gains of the DAMPING mode, N·m·s/rad. Default 3.0 on leg joints (a standing
     /// Go1 sits down in about a second), 0.05 on arm joints (XC330 servos).
@@ -72,7 +73,8 @@ pub struct RuntimeConfig {
     /// Distance inside the position limits where the soft-limit spring starts, rad. Default 0.05.
     pub soft_limit_margin: f64,
     /// Soft-limit spring and damper per joint: stiffness N·m/rad, damping N·m·s/rad.
-    /// Defaults 40 / 1.0 on legs, 1.0 / 0.02 on arms.
+    /// Defaults 150 / 2.0 on legs (7.5 N·m at the hard limit: a sitting robot's knee load),
+    /// 1.0 / 0.02 on arms.
     pub soft_limit_kp: [f64; NUM_JOINTS],
     pub soft_limit_kd: [f64; NUM_JOINTS],
     /// What a latched e-stop does. Default damping.
@@ -88,11 +90,11 @@ fn per_group(leg: f64, arm: f64) -> [f64; NUM_JOINTS] {
 impl Default for RuntimeConfig {
     fn default() -> Self {
         RuntimeConfig {
-            watchdog_timeout_us: 50_000,
+            watchdog_timeout_us: 45_000,
             kd_damp: per_group(3.0, 0.05),
             soft_limit_margin: 0.05,
-            soft_limit_kp: per_group(40.0, 1.0),
-            soft_limit_kd: per_group(1.0, 0.02),
+            soft_limit_kp: per_group(150.0, 1.0),
+            soft_limit_kd: per_group(2.0, 0.02),
             estop: EstopBehavior::Damping,
             gate: GateConfig::default(),
         }

@@ -125,8 +125,8 @@ fn the_watchdog_damps_within_its_timeout_and_only_a_new_arm_resumes() {
         }
     }
     let latency = damped_at.expect("the watchdog tripped") - last_command_at;
-    // Detected at the first servo tick past 50 ms; a period of 2.5 ms is the resolution here.
-    assert!(latency <= 50_000 + 2_500, "damping after {latency} µs");
+    // Reported by the first state after the trip: within 50 ms of the last command.
+    assert!(latency <= 50_000, "damping after {latency} µs");
     assert_eq!(r.act.mode, ActuatorMode::Damping);
     r.period();
     assert!(r.state.fault_flags & robot_state_t::FAULT_WATCHDOG != 0);

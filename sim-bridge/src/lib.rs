@@ -1,10 +1,51 @@
 //! The MuJoCo backend of the LocoMan robot-side runtime (the sim-bridge).
 //!
-//! It will speak exactly the channels of the real robot, with the simulated robot built from
-//! the same URDF as the controller's model. Today it provides the simulated world every model is
-//! placed in ([`mjcf::World`], re-exported with the robot's MJCF generation from
-//! `locoman-description`, which owns the URDF) and the check that the MuJoCo library found at
-//! build time is the one this crate was written for ([`check_mujoco_version`]).
+//! [`MujocoBackend`] implements `locoman_robot::backend::Backend` with a MuJoCo simulation of
+//! the robot, built from the same URDF as the controller's model ([`model::locoman_mjcf`]): the
+//! runtime reads sensors, runs its PD law and safety, writes torques and steps the physics by
+//! one servo period, exactly as it drives the hardware. What only a simulator knows (true base
+//! pose and twist, contact forces) comes out of [`Backend::ground_truth`] for
+//! `LOCOMAN_SIM_TRUTH`, never through the sensors.
+//!
+//! - [`SimConfig`]: time step (= servo period), motor armature and joint damping per joint
+//!   group (Go1 leg motors, XC330 arm servos; sources in [`config`]), floor friction, sensor
+//!   noise and latency, start pose, gripper servo speed.
+//! - [`MujocoBackend`]: the backend, plus `reset`, `set_state`, `push` /
+//!   `apply_base_impulse` for robustness tests, `time_us`, and access to the MuJoCo model and
+//!   data.
+//! - [`snapshot()`]: a PNG of the current state, rendered offscreen (EGL).
+//!
+//! Nothing in `read`, `write`, `step` or `ground_truth` allocates (a test counts). A
+//! simulation that blows up returns `BackendError::Diverged` from then on, until a reset.
+//!
+//! MuJoCo writes its warnings to `MUJOCO_LOG.TXT` in the working directory unless the program
+//! routes them elsewhere first (`mujoco_rs::logging::install_logging_hook`, before any
+//! simulation exists).
+//!
+//! ```
+//! use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
+//! use locoman_sim::{InitialPose, MujocoBackend, SimConfig};
+//!
+//! let config = SimConfig { initial_pose: InitialPose::Standing, ..SimConfig::default() };
+//! let mut sim = MujocoBackend::new(config).unwrap();
+//! assert_eq!(sim.servo_period_us(), 500);
+//! let (mut s, mut cmd) = (Sensors::default(), ActuatorCommand::default());
+//! sim.read(&mut s).unwrap();
+//! let hold = s.q;
+//! for _ in 0..10 {
+//!     // What the runtime does each servo tick, with a joint PD holding the start pose.
+//!     sim.read(&mut s).unwrap();
+//!     for k in 0..18 {
+//!         cmd.tau[k] = 30.0 * (hold[k] - s.q[k]) - 1.0 * s.qd[k];
+//!     }
+//!     sim.write(&cmd).unwrap();
+//!     sim.step().unwrap();
+//! }
+//! assert_eq!(sim.time_us(), 5000);
+//! ```
+//!
+//! The simulated world alone ([`mjcf::World`], re-exported with the robot's MJCF generation
+//! from `locoman-description`, which owns the URDF):
 //!
 //! ```
 //! use locoman_sim::mjcf::World;
@@ -14,7 +55,42 @@
 //! assert_eq!(model.ffi().nq, 7);
 //! ```
 
+pub mod backend;
+pub mod config;
+pub mod model;
+pub mod noise;
+pub mod snapshot;
+
+pub use backend::MujocoBackend;
+pub use config::{InitialPose, NoiseConfig, SimConfig};
 pub use locoman_description::mjcf;
+pub use snapshot::snapshot;
+
+#[doc(no_inline)]
+pub use locoman_robot::backend::Backend;
+
+/// Why the simulation could not be set up or rendered.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A [`SimConfig`] field is out of range.
+    #[error("sim config: `{field}` must be {allowed}")]
+    Config {
+        field: &'static str,
+        allowed: &'static str,
+    },
+    /// The loaded libmujoco is not [`MUJOCO_VERSION`].
+    #[error("{message}")]
+    MujocoVersion { message: String },
+    /// MuJoCo refused the generated MJCF.
+    #[error("MuJoCo cannot compile the generated MJCF: {message}")]
+    Mjcf { message: String },
+    /// The compiled model is not laid out as the backend expects.
+    #[error("unexpected MuJoCo model: {message}")]
+    Model { message: String },
+    /// Offscreen rendering failed (no usable EGL device, GL errors, file errors).
+    #[error("snapshot: {message}")]
+    Render { message: String },
+}
 
 /// The MuJoCo version the sim-bridge is built and tested against (the `mujoco` wheel pinned in
 /// scripts/requirements.txt, matched by mujoco-rs 7.0.0).

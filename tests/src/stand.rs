@@ -73,8 +73,8 @@ impl StandUp {
             cmd.kd[i] = if leg { self.kd_leg } else { self.kd_arm };
         }
         let ff = self.stance_torques(state);
-        for i in 0..18 {
-            cmd.tau_ff[i] = a * ff[i];
+        for (t, f) in cmd.tau_ff.iter_mut().zip(ff) {
+            *t = a * f;
         }
         self.seq += 1;
         cmd.seq = self.seq;

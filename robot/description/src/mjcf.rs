@@ -380,7 +380,10 @@ pub fn document(desc: &Description, world: &World, opts: &RobotMjcf) -> String {
             tail,
             "    <framequat name=\"{IMU_QUAT_SENSOR}\" objtype=\"site\" objname=\"{IMU_SITE}\"/>"
         );
-        let _ = writeln!(tail, "    <gyro name=\"{IMU_GYRO_SENSOR}\" site=\"{IMU_SITE}\"/>");
+        let _ = writeln!(
+            tail,
+            "    <gyro name=\"{IMU_GYRO_SENSOR}\" site=\"{IMU_SITE}\"/>"
+        );
         let _ = writeln!(
             tail,
             "    <accelerometer name=\"{IMU_ACC_SENSOR}\" site=\"{IMU_SITE}\"/>"
@@ -435,8 +438,8 @@ mod tests {
         let xml = document(&desc, &World::default(), &opts);
         let model = MjModel::from_xml_string(&xml).unwrap_or_else(|e| panic!("{e}\n{xml}"));
         let index = mujoco_joint_index(&desc);
-        for k in 0..n {
-            let dof = 6 + index[k];
+        for (k, i) in index.iter().enumerate() {
+            let dof = 6 + i;
             let (a, d) = if k < n - 1 {
                 (0.001 * (k + 1) as f64, 0.01 * (k + 1) as f64)
             } else {
@@ -449,7 +452,11 @@ mod tests {
         assert_eq!(model.ffi().nsensordata, 10);
         let site = model.name_to_id(MjtObjBase::mjOBJ_SITE, IMU_SITE).unwrap();
         assert_eq!(model.site_bodyid()[site], 1, "on the trunk");
-        for (name, adr) in [(IMU_QUAT_SENSOR, 0), (IMU_GYRO_SENSOR, 4), (IMU_ACC_SENSOR, 7)] {
+        for (name, adr) in [
+            (IMU_QUAT_SENSOR, 0),
+            (IMU_GYRO_SENSOR, 4),
+            (IMU_ACC_SENSOR, 7),
+        ] {
             let id = model.name_to_id(MjtObjBase::mjOBJ_SENSOR, name).unwrap();
             assert_eq!(model.sensor_adr()[id], adr, "{name}");
         }

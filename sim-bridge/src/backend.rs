@@ -1,0 +1,401 @@
+//! [`MujocoBackend`]: the robot-side [`Backend`] whose robot is a MuJoCo simulation.
+
+use locoman_description::Description;
+use locoman_robot::backend::{ActuatorCommand, Backend, BackendError, Sensors};
+use locoman_robot::NUM_JOINTS;
+use locoman_types::locoman::sim_truth_t;
+use mujoco_rs::prelude::*;
+
+use crate::config::pose_joints;
+use crate::model::{geom_bottom, locoman_mjcf, ModelIndex};
+use crate::noise::Gaussian;
+use crate::{check_mujoco_version, InitialPose, SimConfig, SimError};
+
+/// The warnings MuJoCo raises (and after which it resets the state to `qpos0`) when the
+/// simulation becomes unstable.
+const INSTABILITY_WARNINGS: [MjtWarning; 3] = [
+    MjtWarning::mjWARN_BADQPOS,
+    MjtWarning::mjWARN_BADQVEL,
+    MjtWarning::mjWARN_BADQACC,
+];
+
+/// The simulated LocoMan behind the robot-side runtime.
+///
+/// # Time and consistency
+///
+/// One [`Backend::step`] is one `mj_step` of [`SimConfig::timestep`] (the servo period) with
+/// the torques of the last [`Backend::write`], followed by an `mj_forward` with the same
+/// torques. Plain `mj_step` leaves sensors and contacts describing the state *before* its
+/// integration; the extra forward makes everything [`Backend::read`] and
+/// [`Backend::ground_truth`] report (joints, IMU, contacts, `time_us`) describe one instant, the
+/// current state, as a real robot's sensors would. The forward does not change the state, so the
+/// trajectory is exactly that of plain `mj_step`s (a test checks it bit for bit); it costs a
+/// second forward pass per tick.
+///
+/// # Model ownership
+///
+/// `mujoco-rs` lets `MjData` own its model (`MjData<Box<MjModel>>`), so the backend holds one
+/// value, with no self-reference, no leaked model and no lifetime parameter, and is `Send`.
+///
+/// # Sensors
+///
+/// Joint readings map MuJoCo's depth-first `qpos`/`qvel` to message order; `tau_est` is the
+/// torque the motors applied (`actuator_force`, after MuJoCo's clamp to ± the effort limit);
+/// the IMU is MuJoCo's `framequat`/`gyro`/`accelerometer` at the trunk frame; `foot_force` is
+/// the world-z component of the floor's force on each foot sphere, summed over its contacts.
+/// The grippers are not MuJoCo joints: each is a rate-limited servo moving toward its target at
+/// [`SimConfig::gripper_speed`]. Noise ([`SimConfig::noise`]) and latency
+/// ([`SimConfig::latency_ticks`]) are applied to what `read` returns, never to the physics or
+/// the ground truth.
+#[derive(Debug)]
+pub struct MujocoBackend {
+    data: MjData<Box<MjModel>>,
+    config: SimConfig,
+    index: ModelIndex,
+    mjcf: String,
+    period_us: i64,
+    /// Gripper openings and their (clamped) targets, rad, right then left.
+    gripper_q: [f64; 2],
+    gripper_target: [f64; 2],
+    noise: Gaussian,
+    /// Sensor samples of the last `latency_ticks + 1` ticks; `newest` is the latest.
+    samples: Box<[Sensors]>,
+    newest: usize,
+    push_ticks_left: u64,
+    /// Time of the last good state when the simulation diverged, µs; latched until a reset.
+    diverged_at_us: Option<i64>,
+}
+
+impl MujocoBackend {
+    /// Builds the simulated robot from the built-in LocoMan description and places it in
+    /// [`SimConfig::initial_pose`].
+    pub fn new(config: SimConfig) -> Result<MujocoBackend, SimError> {
+        Self::with_description(&Description::locoman(), config)
+    }
+
+    /// Like [`MujocoBackend::new`] for a given description (it must have LocoMan's 18 joints
+    /// and foot links).
+    pub fn with_description(
+        desc: &Description,
+        config: SimConfig,
+    ) -> Result<MujocoBackend, SimError> {
+        config.validate()?;
+        check_mujoco_version().map_err(|message| SimError::MujocoVersion { message })?;
+        let mjcf = locoman_mjcf(desc, &config);
+        let model = MjModel::from_xml_string(&mjcf).map_err(|e| SimError::Mjcf {
+            message: e.to_string(),
+        })?;
+        let index = ModelIndex::new(&model, desc)?;
+        let data = MjData::new(Box::new(model));
+        let empty = Sensors::default();
+        let mut backend = MujocoBackend {
+            data,
+            period_us: config.servo_period_us(),
+            noise: Gaussian::new(config.noise.seed),
+            samples: vec![empty; config.latency_ticks + 1].into_boxed_slice(),
+            config,
+            index,
+            mjcf,
+            gripper_q: [0.0; 2],
+            gripper_target: [0.0; 2],
+            newest: 0,
+            push_ticks_left: 0,
+            diverged_at_us: None,
+        };
+        backend.reset(backend.config.initial_pose);
+        Ok(backend)
+    }
+
+    /// Puts the robot back in `pose` at the world origin, at rest, at time 0: torques off,
+    /// grippers closed, pushes cleared, the noise generator re-seeded and the latency buffer
+    /// filled with the new state, so a reset run repeats exactly.
+    pub fn reset(&mut self, pose: InitialPose) {
+        self.data.reset();
+        self.set_state(
+            [0.0; 3],
+            [1.0, 0.0, 0.0, 0.0],
+            &pose_joints(pose),
+            &[0.0; NUM_JOINTS],
+        );
+        let lowest = self.lowest_robot_point();
+        self.data.qpos_mut()[2] -= lowest;
+        self.data.forward();
+        self.gripper_q = [0.0; 2];
+        self.gripper_target = [0.0; 2];
+        self.noise = Gaussian::new(self.config.noise.seed);
+        self.clear_push();
+        self.diverged_at_us = None;
+        self.fill_samples();
+    }
+
+    /// Sets the base pose (position, m, and orientation w x y z, world frame) and the joint
+    /// positions and velocities in message order, with the base at rest. Time and torques are
+    /// kept; the latency buffer is refilled with the new state.
+    pub fn set_state(
+        &mut self,
+        base_pos: [f64; 3],
+        base_quat: [f64; 4],
+        q: &[f64; NUM_JOINTS],
+        qd: &[f64; NUM_JOINTS],
+    ) {
+        let qpos = self.data.qpos_mut();
+        qpos[..3].copy_from_slice(&base_pos);
+        qpos[3..7].copy_from_slice(&base_quat);
+        for k in 0..NUM_JOINTS {
+            qpos[self.index.qpos_adr[k]] = q[k];
+        }
+        let qvel = self.data.qvel_mut();
+        qvel[..6].fill(0.0);
+        for k in 0..NUM_JOINTS {
+            qvel[self.index.dof_adr[k]] = qd[k];
+        }
+        self.data.forward();
+        self.fill_samples();
+    }
+
+    /// Height of the lowest point of the robot's geoms in the current kinematics, m.
+    fn lowest_robot_point(&self) -> f64 {
+        let model = self.data.model();
+        (0..model.ffi().ngeom as usize)
+            .filter(|&g| model.geom_bodyid()[g] != 0)
+            .map(|g| geom_bottom(model, &self.data, g))
+            .fold(f64::INFINITY, f64::min)
+    }
+
+    /// Applies `force_world` (N, world frame) at the trunk's centre of mass for `duration_s`
+    /// (rounded up to whole servo ticks, at least one), replacing any push in progress. For
+    /// robustness tests; the controller is not told.
+    pub fn push(&mut self, force_world: [f64; 3], duration_s: f64) {
+        let dt = self.config.timestep;
+        let ticks = (duration_s / dt - 1e-9).ceil().max(1.0);
+        self.push_ticks_left = ticks as u64;
+        let trunk = self.index.trunk_body;
+        self.data.xfrc_applied_mut()[trunk] = [
+            force_world[0],
+            force_world[1],
+            force_world[2],
+            0.0,
+            0.0,
+            0.0,
+        ];
+    }
+
+    /// Changes the trunk's momentum by `impulse_world` (N·s, world frame): a push of
+    /// `impulse / timestep` for one servo tick.
+    pub fn apply_base_impulse(&mut self, impulse_world: [f64; 3]) {
+        let dt = self.config.timestep;
+        self.push(impulse_world.map(|p| p / dt), dt);
+    }
+
+    fn clear_push(&mut self) {
+        self.push_ticks_left = 0;
+        let trunk = self.index.trunk_body;
+        self.data.xfrc_applied_mut()[trunk] = [0.0; 6];
+    }
+
+    /// Simulation time, µs.
+    pub fn time_us(&self) -> i64 {
+        (self.data.ffi().time * 1e6).round() as i64
+    }
+
+    /// The configuration the backend was built with.
+    pub fn config(&self) -> &SimConfig {
+        &self.config
+    }
+
+    /// The compiled MuJoCo model.
+    pub fn model(&self) -> &MjModel {
+        self.data.model()
+    }
+
+    /// The MuJoCo state (read-only: change it through the backend's methods).
+    pub fn data(&self) -> &MjData<Box<MjModel>> {
+        &self.data
+    }
+
+    /// The model indices (message order ↔ MuJoCo arrays).
+    pub fn index(&self) -> &ModelIndex {
+        &self.index
+    }
+
+    /// The MJCF document the model was compiled from.
+    pub fn mjcf(&self) -> &str {
+        &self.mjcf
+    }
+
+    /// Total mass of the robot, kg.
+    pub fn total_mass(&self) -> f64 {
+        self.model().body_mass().iter().sum()
+    }
+
+    /// World force of the floor on each foot sphere, N, FR FL RR RL, summed over its contacts.
+    pub fn foot_forces(&self, out: &mut [[f64; 3]; 4]) {
+        *out = [[0.0; 3]; 4];
+        let ncon = self.data.ffi().ncon.max(0) as usize;
+        for (i, c) in self.data.contact()[..ncon].iter().enumerate() {
+            if c.efc_address < 0 || c.exclude != 0 {
+                continue;
+            }
+            for (foot, &g) in self.index.foot_geoms.iter().enumerate() {
+                // The contact frame's normal points from geom[0] to geom[1]; a positive normal
+                // force pushes geom[1] along it, and geom[0] the other way.
+                let sign = if c.geom[1] as usize == g {
+                    1.0
+                } else if c.geom[0] as usize == g {
+                    -1.0
+                } else {
+                    continue;
+                };
+                let Ok(f) = self.data.try_contact_force(i) else {
+                    continue;
+                };
+                let r = &c.frame;
+                for (a, out_a) in out[foot].iter_mut().enumerate() {
+                    *out_a += sign * (f[0] * r[a] + f[1] * r[3 + a] + f[2] * r[6 + a]);
+                }
+            }
+        }
+    }
+
+    /// The sensors now, without noise or latency (the newest sample before noise).
+    fn measure(&self, s: &mut Sensors) {
+        let qpos = self.data.qpos();
+        let qvel = self.data.qvel();
+        let force = self.data.actuator_force();
+        for k in 0..NUM_JOINTS {
+            s.q[k] = qpos[self.index.qpos_adr[k]];
+            s.qd[k] = qvel[self.index.dof_adr[k]];
+            s.tau_est[k] = force[k];
+        }
+        let sd = self.data.sensordata();
+        let i = &self.index;
+        s.imu_quat
+            .copy_from_slice(&sd[i.imu_quat_adr..i.imu_quat_adr + 4]);
+        s.imu_gyro
+            .copy_from_slice(&sd[i.imu_gyro_adr..i.imu_gyro_adr + 3]);
+        s.imu_acc
+            .copy_from_slice(&sd[i.imu_acc_adr..i.imu_acc_adr + 3]);
+        let mut feet = [[0.0; 3]; 4];
+        self.foot_forces(&mut feet);
+        for (f, foot) in s.foot_force.iter_mut().zip(&feet) {
+            *f = foot[2].abs();
+        }
+        s.gripper_q = self.gripper_q;
+        s.time_us = self.time_us();
+        s.faults = 0;
+    }
+
+    /// Records this tick's sample (with noise) as the newest.
+    fn record_sample(&mut self) {
+        self.newest = (self.newest + 1) % self.samples.len();
+        let mut s = self.samples[self.newest];
+        self.measure(&mut s);
+        let n = self.config.noise;
+        if n.is_on() {
+            self.noise.perturb(&mut s.q, n.q);
+            self.noise.perturb(&mut s.qd, n.qd);
+            self.noise.perturb(&mut s.imu_gyro, n.gyro);
+            self.noise.perturb(&mut s.imu_acc, n.acc);
+        }
+        self.samples[self.newest] = s;
+    }
+
+    /// Fills the latency buffer with the current state, as if it had held still.
+    fn fill_samples(&mut self) {
+        self.record_sample();
+        let s = self.samples[self.newest];
+        self.samples.fill(s);
+    }
+
+    fn instability_count(&self) -> i64 {
+        let w = self.data.warning();
+        INSTABILITY_WARNINGS
+            .iter()
+            .map(|&k| i64::from(w[k as usize].number))
+            .sum()
+    }
+}
+
+impl Backend for MujocoBackend {
+    fn servo_period_us(&self) -> i64 {
+        self.period_us
+    }
+
+    fn read(&mut self, out: &mut Sensors) -> Result<(), BackendError> {
+        if let Some(time_us) = self.diverged_at_us {
+            return Err(BackendError::Diverged { time_us });
+        }
+        // With latency N the buffer holds N + 1 samples: the oldest is N ticks old.
+        let oldest = (self.newest + 1) % self.samples.len();
+        *out = self.samples[oldest];
+        out.time_us = self.time_us();
+        Ok(())
+    }
+
+    fn write(&mut self, cmd: &ActuatorCommand) -> Result<(), BackendError> {
+        if cmd
+            .tau
+            .iter()
+            .chain(&cmd.gripper_q_des)
+            .any(|v| !v.is_finite())
+        {
+            return Err(BackendError::Fault("non-finite actuator command"));
+        }
+        self.data.ctrl_mut().copy_from_slice(&cmd.tau);
+        let [lo, hi] = self.config.gripper_range;
+        self.gripper_target = cmd.gripper_q_des.map(|g| g.clamp(lo, hi));
+        Ok(())
+    }
+
+    fn step(&mut self) -> Result<(), BackendError> {
+        if let Some(time_us) = self.diverged_at_us {
+            return Err(BackendError::Diverged { time_us });
+        }
+        let (warnings, time_us) = (self.instability_count(), self.time_us());
+        self.data.step();
+        if self.push_ticks_left > 0 {
+            self.push_ticks_left -= 1;
+            if self.push_ticks_left == 0 {
+                self.clear_push();
+            }
+        }
+        self.data.forward();
+        // On an instability MuJoCo warns and resets the state to qpos0, which is finite: the
+        // warning counters catch that, the finiteness check anything else.
+        let finite = self
+            .data
+            .qpos()
+            .iter()
+            .chain(self.data.qvel())
+            .all(|v| v.is_finite());
+        if !finite || self.instability_count() != warnings {
+            self.diverged_at_us = Some(time_us);
+            return Err(BackendError::Diverged { time_us });
+        }
+        let max_move = self.config.gripper_speed * self.config.timestep;
+        for (q, target) in self.gripper_q.iter_mut().zip(self.gripper_target) {
+            *q += (target - *q).clamp(-max_move, max_move);
+        }
+        self.record_sample();
+        Ok(())
+    }
+
+    fn safe_stop(&mut self) {
+        self.data.ctrl_mut().fill(0.0);
+        self.gripper_target = self.gripper_q;
+    }
+
+    fn ground_truth(&self, out: &mut sim_truth_t) -> bool {
+        let trunk = self.index.trunk_body;
+        out.utime = self.time_us();
+        out.position = self.data.xpos()[trunk];
+        out.orientation = self.data.xquat()[trunk];
+        // Free-joint velocity: linear of the base origin in the world frame, angular in the
+        // base frame, exactly sim_truth_t's frames.
+        let v = self.data.qvel();
+        out.velocity.copy_from_slice(&v[..3]);
+        out.angular_velocity.copy_from_slice(&v[3..6]);
+        self.foot_forces(&mut out.foot_forces);
+        true
+    }
+}

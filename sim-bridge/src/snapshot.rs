@@ -1,0 +1,92 @@
+//! Headless pictures of the simulation: MuJoCo's own OpenGL renderer on an offscreen EGL
+//! context (mujoco-rs `renderer` feature; EGL is loaded at run time from the system's
+//! `libEGL.so.1`, e.g. Mesa's software rasterizer on a machine without a GPU).
+
+use std::path::Path;
+
+use mujoco_rs::prelude::*;
+use mujoco_rs::renderer::{png, MjRenderer};
+
+use crate::{MujocoBackend, SimError};
+
+/// Colours by part, so the picture reads without meshes.
+const TRUNK_RGBA: [f32; 4] = [0.25, 0.27, 0.30, 1.0];
+const LEG_RGBA: [f32; 4] = [0.62, 0.64, 0.68, 1.0];
+const FOOT_RGBA: [f32; 4] = [0.08, 0.08, 0.08, 1.0];
+const ARM_RGBA: [f32; 4] = [0.95, 0.55, 0.15, 1.0];
+const FLOOR_RGBA: [f32; 4] = [0.80, 0.85, 0.80, 1.0];
+
+/// Writes a `width` × `height` PNG of the robot in its current state to `path`, seen from the
+/// front left, a little above, with the camera tracking the trunk.
+///
+/// Allocates and opens a GL context on every call: for pictures, not for the servo loop.
+pub fn snapshot(
+    backend: &MujocoBackend,
+    path: &Path,
+    width: u32,
+    height: u32,
+) -> Result<(), SimError> {
+    let render_err = |what: &str, e: &dyn std::fmt::Debug| SimError::Render {
+        message: format!("{what}: {e:?}"),
+    };
+    if width == 0 || height == 0 {
+        return Err(SimError::Render {
+            message: format!("image size {width}x{height} is empty"),
+        });
+    }
+    // A copy of the model with an offscreen buffer of the picture's size and colours by part,
+    // and a copy of the state: the backend itself is not touched.
+    let mut model = backend.model().clone();
+    let global = &mut model.vis_mut().global;
+    global.offwidth = i32::try_from(width).unwrap_or(i32::MAX);
+    global.offheight = i32::try_from(height).unwrap_or(i32::MAX);
+    let trunk = backend.index().trunk_body;
+    let feet = backend.index().foot_geoms;
+    let floor = backend.index().floor_geom;
+    let colours: Vec<[f32; 4]> = (0..model.ffi().ngeom as usize)
+        .map(|g| {
+            let body = model.geom_bodyid()[g] as usize;
+            let name = model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or("");
+            if g == floor {
+                FLOOR_RGBA
+            } else if feet.contains(&g) {
+                FOOT_RGBA
+            } else if body == trunk {
+                TRUNK_RGBA
+            } else if name.contains("arm") {
+                ARM_RGBA
+            } else {
+                LEG_RGBA
+            }
+        })
+        .collect();
+    model.geom_rgba_mut().copy_from_slice(&colours);
+
+    let mut data = MjData::new(&model);
+    let src = backend.data();
+    data.qpos_mut().copy_from_slice(src.qpos());
+    data.qvel_mut().copy_from_slice(src.qvel());
+    data.ctrl_mut().copy_from_slice(src.ctrl());
+    data.forward();
+
+    let mut camera = MjvCamera::new_tracking(trunk);
+    camera.distance = 1.1;
+    camera.azimuth = 150.0;
+    camera.elevation = -20.0;
+    let mut renderer = MjRenderer::builder()
+        .width(width)
+        .height(height)
+        .camera(camera)
+        .png_compression(png::Compression::Balanced)
+        .build(&model)
+        .map_err(|e| render_err("cannot create the offscreen renderer (EGL)", &e))?;
+    renderer
+        .sync_data(&mut data)
+        .map_err(|e| render_err("cannot update the scene", &e))?;
+    renderer
+        .render()
+        .map_err(|e| render_err("cannot render", &e))?;
+    renderer
+        .save_rgb(path)
+        .map_err(|e| render_err(&format!("cannot write {}", path.display()), &e))
+}

@@ -1,0 +1,80 @@
+//! A servo tick of the MuJoCo backend — read, write, step, ground truth — allocates nothing
+//! after warm-up, with noise, latency and a push active.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use common::{pd, stand_feed_forward, stand_q};
+use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
+use locoman_sim::{InitialPose, MujocoBackend, NoiseConfig, SimConfig};
+use locoman_types::locoman::sim_truth_t;
+
+struct Counting;
+static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
+
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: forwarded unchanged to the system allocator.
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+#[test]
+fn a_servo_tick_allocates_nothing_after_warm_up() {
+    let config = SimConfig {
+        initial_pose: InitialPose::Standing,
+        noise: NoiseConfig {
+            q: 1e-3,
+            qd: 0.02,
+            gyro: 5e-3,
+            acc: 0.05,
+            seed: 5,
+        },
+        latency_ticks: 3,
+        ..SimConfig::default()
+    };
+    let mut sim = MujocoBackend::new(config).unwrap();
+    let ff = stand_feed_forward(sim.total_mass() * 9.81);
+    let q_des = stand_q();
+    let (mut s, mut cmd, mut truth) = (
+        Sensors::default(),
+        ActuatorCommand::default(),
+        sim_truth_t::default(),
+    );
+    let mut tick = |sim: &mut MujocoBackend| {
+        sim.read(&mut s).unwrap();
+        pd(&s, &q_des, &ff, 80.0, 2.0, &mut cmd);
+        cmd.gripper_q_des = [0.5, 0.2];
+        sim.write(&cmd).unwrap();
+        sim.step().unwrap();
+        assert!(sim.ground_truth(&mut truth));
+    };
+    for _ in 0..200 {
+        tick(&mut sim);
+    }
+    sim.push([5.0, 0.0, 0.0], 0.1);
+    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    for _ in 0..1000 {
+        tick(&mut sim);
+    }
+    sim.safe_stop();
+    let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    assert_eq!(allocated, 0, "1000 servo ticks allocated {allocated} times");
+    let total: f64 = truth.foot_forces.iter().map(|f| f[2]).sum();
+    assert!(total > 100.0, "still standing: {total} N on the feet");
+}
