@@ -23,6 +23,9 @@ use locoman_types::locoman::{robot_state_t, sim_truth_t};
 use crate::backend::{ActuatorCommand, Backend, BackendError, Sensors};
 use crate::runtime::Runtime;
 
+/// How long lockstep polls for an answer before it blocks.
+const LOCKSTEP_SPIN: Duration = Duration::from_micros(300);
+
 /// How the loop is paced.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Pacing {
@@ -168,7 +171,8 @@ fn run_loop<B: Backend>(
         stats.states_published += 1;
 
         if let Pacing::Lockstep { answer_timeout } = config.pacing {
-            let deadline = Instant::now() + answer_timeout;
+            let asked = Instant::now();
+            let deadline = asked + answer_timeout;
             loop {
                 if shared
                     .lock()
@@ -182,7 +186,13 @@ fn run_loop<B: Backend>(
                     stats.unanswered_states += 1;
                     break;
                 }
-                lcm.handle_timeout(deadline - now)?;
+                // Poll for the first LOCKSTEP_SPIN (a local peer answers within tens of µs, and
+                // waking from a blocking wait costs as much), then block.
+                if now - asked < LOCKSTEP_SPIN {
+                    lcm.handle_timeout(Duration::ZERO)?;
+                } else {
+                    lcm.handle_timeout(deadline - now)?;
+                }
             }
         }
 

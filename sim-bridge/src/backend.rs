@@ -62,6 +62,10 @@ pub struct MujocoBackend {
     samples: Box<[Sensors]>,
     newest: usize,
     push_ticks_left: u64,
+    /// Foot contact forces of the last constraint solve (world frame, N, FR FL RR RL): the
+    /// forces that acted during the last step. Contact forces are solved in `mj_step2`, after
+    /// which `mj_step1` moves the contact list on to the new state.
+    feet: [[f64; 3]; 4],
     /// Time of the last good state when the simulation diverged, µs; latched until a reset.
     diverged_at_us: Option<i64>,
 }
@@ -100,6 +104,7 @@ impl MujocoBackend {
             gripper_target: [0.0; 2],
             newest: 0,
             push_ticks_left: 0,
+            feet: [[0.0; 3]; 4],
             diverged_at_us: None,
         };
         backend.reset(backend.config.initial_pose);
@@ -120,6 +125,7 @@ impl MujocoBackend {
         let lowest = self.lowest_robot_point();
         self.data.qpos_mut()[2] -= lowest;
         self.data.forward();
+        self.refresh_foot_forces();
         self.gripper_q = [0.0; 2];
         self.gripper_target = [0.0; 2];
         self.noise = Gaussian::new(self.config.noise.seed);
@@ -150,6 +156,7 @@ impl MujocoBackend {
             qvel[self.index.dof_adr[k]] = qd[k];
         }
         self.data.forward();
+        self.refresh_foot_forces();
         self.fill_samples();
     }
 
@@ -228,6 +235,13 @@ impl MujocoBackend {
         self.model().body_mass().iter().sum()
     }
 
+    /// Solves the current state's foot forces (after a full `mj_forward`).
+    fn refresh_foot_forces(&mut self) {
+        let mut feet = [[0.0; 3]; 4];
+        self.foot_forces(&mut feet);
+        self.feet = feet;
+    }
+
     /// World force of the floor on each foot sphere, N, FR FL RR RL, summed over its contacts.
     pub fn foot_forces(&self, out: &mut [[f64; 3]; 4]) {
         *out = [[0.0; 3]; 4];
@@ -275,9 +289,7 @@ impl MujocoBackend {
             .copy_from_slice(&sd[i.imu_gyro_adr..i.imu_gyro_adr + 3]);
         s.imu_acc
             .copy_from_slice(&sd[i.imu_acc_adr..i.imu_acc_adr + 3]);
-        let mut feet = [[0.0; 3]; 4];
-        self.foot_forces(&mut feet);
-        for (f, foot) in s.foot_force.iter_mut().zip(&feet) {
+        for (f, foot) in s.foot_force.iter_mut().zip(&self.feet) {
             *f = foot[2].abs();
         }
         s.gripper_q = self.gripper_q;
@@ -352,14 +364,20 @@ impl Backend for MujocoBackend {
             return Err(BackendError::Diverged { time_us });
         }
         let (warnings, time_us) = (self.instability_count(), self.time_us());
-        self.data.step();
+        // mj_step split in two around the tick: `mj_step1` (positions, velocities, sensors,
+        // contacts) already ran for the current state, so `read` saw a consistent state; now
+        // `mj_step2` (forces, acceleration, integration) advances with the new controls, and
+        // `mj_step1` prepares the next state. One forward pass per tick, the same trajectory
+        // as mj_step (MuJoCo allows the split for every integrator but RK4).
+        self.data.step2();
+        self.refresh_foot_forces();
         if self.push_ticks_left > 0 {
             self.push_ticks_left -= 1;
             if self.push_ticks_left == 0 {
                 self.clear_push();
             }
         }
-        self.data.forward();
+        self.data.step1();
         // On an instability MuJoCo warns and resets the state to qpos0, which is finite: the
         // warning counters catch that, the finiteness check anything else.
         let finite = self
@@ -395,7 +413,7 @@ impl Backend for MujocoBackend {
         let v = self.data.qvel();
         out.velocity.copy_from_slice(&v[..3]);
         out.angular_velocity.copy_from_slice(&v[3..6]);
-        self.foot_forces(&mut out.foot_forces);
+        out.foot_forces = self.feet;
         true
     }
 }

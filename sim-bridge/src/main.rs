@@ -83,7 +83,9 @@ fn parse_args() -> Result<Option<Args>> {
             "--snapshot" => a.snapshot = Some(value("--snapshot")?.into()),
             "--answer-timeout-ms" => {
                 let v = value("--answer-timeout-ms")?;
-                a.answer_timeout_ms = v.parse().with_context(|| format!("--answer-timeout-ms {v:?}"))?;
+                a.answer_timeout_ms = v
+                    .parse()
+                    .with_context(|| format!("--answer-timeout-ms {v:?}"))?;
             }
             other => bail!("unknown argument {other:?}\n\n{USAGE}"),
         }
@@ -99,15 +101,21 @@ fn parse_args() -> Result<Option<Args>> {
 fn load_config(path: Option<&PathBuf>, pose: InitialPose) -> Result<SimConfig> {
     let mut config = match path {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("cannot read {}", p.display()))?;
-            toml::from_str(&text).with_context(|| format!("{}: invalid simulation settings", p.display()))?
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read {}", p.display()))?;
+            toml::from_str(&text)
+                .with_context(|| format!("{}: invalid simulation settings", p.display()))?
         }
         None => SimConfig::default(),
     };
     config.initial_pose = pose;
-    config
-        .validate()
-        .with_context(|| format!("simulation settings{}", path.map(|p| format!(" in {}", p.display())).unwrap_or_default()))?;
+    config.validate().with_context(|| {
+        format!(
+            "simulation settings{}",
+            path.map(|p| format!(" in {}", p.display()))
+                .unwrap_or_default()
+        )
+    })?;
     Ok(config)
 }
 
@@ -135,7 +143,8 @@ fn main() -> Result<()> {
 
     let desc = locoman_description::Description::locoman();
     let limits = JointLimits::from_description(&desc);
-    let runtime = Runtime::new(RuntimeConfig::default(), limits).context("robot runtime settings")?;
+    let runtime =
+        Runtime::new(RuntimeConfig::default(), limits).context("robot runtime settings")?;
     let lcm = lcm::Lcm::new(args.url.as_deref()).context("cannot open LCM")?;
     let node_config = NodeConfig {
         pacing: args.pacing,
