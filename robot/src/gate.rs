@@ -25,7 +25,7 @@ pub enum Reject {
     Replayed = robot_state_t::REJECT_REPLAYED as usize,
     /// A gain is negative or above the joint's maximum.
     BadGains = robot_state_t::REJECT_BAD_GAINS as usize,
-    /// A desired position is outside the joint's limits.
+    /// A tracked desired position (kp > 0) is outside the joint's limits.
     OutOfRange = robot_state_t::REJECT_OUT_OF_RANGE as usize,
     /// The bytes did not decode (truncated or corrupt packet).
     Malformed = robot_state_t::REJECT_MALFORMED as usize,
@@ -135,8 +135,11 @@ impl CommandGate {
                 return Err(Reject::BadGains);
             }
         }
+        // A desired position matters only where it is tracked: a passive command (kp = 0)
+        // may carry the measured position of a joint pressed a little past its stop.
         for i in 0..NUM_JOINTS {
-            if cmd.q_des[i] < limits.q_min[i] || cmd.q_des[i] > limits.q_max[i] {
+            let outside = cmd.q_des[i] < limits.q_min[i] || cmd.q_des[i] > limits.q_max[i];
+            if outside && cmd.kp[i] > 0.0 {
                 return Err(Reject::OutOfRange);
             }
         }
@@ -267,6 +270,17 @@ mod tests {
                 "{what}: a refusal must not move the seq"
             );
         }
+    }
+
+    #[test]
+    fn an_untracked_position_outside_the_limits_is_accepted() {
+        // A passive command (kp = 0) carries the measured position, which may be a little past
+        // a stop; it is not tracked, so it is not refused.
+        let mut g = CommandGate::new(GateConfig::default());
+        let mut cmd = good(1, 10);
+        cmd.q_des[17] = 2.5;
+        cmd.kp[17] = 0.0;
+        assert_eq!(g.check(&cmd, 10, &limits()), Ok(()));
     }
 
     #[test]
