@@ -2,8 +2,7 @@
 //! and the whole node loop (LCM publishing and dispatch included, on the in-process `memq://`
 //! provider) — a longer run allocates exactly as much as a shorter one.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
@@ -14,34 +13,13 @@ use locoman_robot::runtime::{Runtime, RuntimeConfig};
 use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t};
 use locoman_types::Message;
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 fn limits() -> JointLimits {
     JointLimits::symmetric(3.0, 30.0, 30.0, 200.0, 10.0)
 }
 
-// Both checks in one test: the counter is global, and tests run on parallel threads.
 #[test]
 fn the_servo_path_allocates_nothing_after_start_up() {
     // 1. Runtime and backend, with commands and safety messages arriving.
@@ -71,7 +49,7 @@ fn the_servo_path_allocates_nothing_after_start_up() {
         cmd.seq = k + 1;
         cmd.state_seq = state.seq;
         cmd.encode(&mut bytes).unwrap();
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = alloc_count::allocations();
         rt.handle_command_bytes(&bytes, s.time_us).unwrap();
         rt.handle_safety_bytes(&arm, s.time_us);
         for _ in 0..5 {
@@ -81,7 +59,7 @@ fn the_servo_path_allocates_nothing_after_start_up() {
             backend.read(&mut s).unwrap();
         }
         rt.fill_state(&s, &mut state);
-        let used = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        let used = alloc_count::allocations() - before;
         assert!(
             !count || used == 0,
             "control period {k} allocated {used} times"
@@ -107,7 +85,7 @@ fn the_servo_path_allocates_nothing_after_start_up() {
             jitter_samples: 0,
             ..NodeConfig::default()
         };
-        let before = ALLOCATIONS.load(Ordering::SeqCst);
+        let before = alloc_count::allocations();
         let (stats, _) = node::run(
             &mut backend,
             runtime,
@@ -116,7 +94,7 @@ fn the_servo_path_allocates_nothing_after_start_up() {
             &AtomicBool::new(false),
         )
         .unwrap();
-        let used = ALLOCATIONS.load(Ordering::SeqCst) - before;
+        let used = alloc_count::allocations() - before;
         assert_eq!(stats.states_published as i64, seconds * 400 + 1);
         used
     };

@@ -3,36 +3,13 @@
 
 mod common;
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use common::{pd, stand_feed_forward, stand_q};
 use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
 use locoman_sim::{InitialPose, MujocoBackend, NoiseConfig, SimConfig};
 use locoman_types::locoman::sim_truth_t;
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 #[test]
 fn a_servo_tick_allocates_nothing_after_warm_up() {
@@ -68,12 +45,12 @@ fn a_servo_tick_allocates_nothing_after_warm_up() {
         tick(&mut sim);
     }
     sim.push([5.0, 0.0, 0.0], 0.1);
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = alloc_count::allocations();
     for _ in 0..1000 {
         tick(&mut sim);
     }
     sim.safe_stop();
-    let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    let allocated = alloc_count::allocations() - before;
     assert_eq!(allocated, 0, "1000 servo ticks allocated {allocated} times");
     let total: f64 = truth.foot_forces.iter().map(|f| f[2]).sum();
     assert!(total > 100.0, "still standing: {total} N on the feet");

@@ -2,45 +2,18 @@
 //! truncated encodings and bit-flipped encodings. Decoding must never panic, and what it
 //! allocates must be bounded by the input length.
 //!
-//! A counting global allocator measures the bytes each decode allocates on its own thread.
-
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
+//! A counting global allocator (`alloc-count`) measures the bytes each decode allocates on its
+//! own thread.
 
 use lcm_codec::Message;
 use locoman_tests::{random_value, registry, type_set, TypeEntry};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-struct Counting;
-
-thread_local! {
-    static ALLOCATED: Cell<usize> = const { Cell::new(0) };
-}
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATED.with(|a| a.set(a.get() + layout.size()));
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATED.with(|a| a.set(a.get() + new_size));
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
-fn allocated() -> usize {
-    ALLOCATED.with(Cell::get)
-}
+use alloc_count::allocated_bytes as allocated;
 
 /// Bytes a decode may allocate for an input of `len` bytes. Every element of a decoded array
 /// stands for at least one input byte (see `Reader::check_length`), and no element type of

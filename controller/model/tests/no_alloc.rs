@@ -3,34 +3,11 @@
 
 #![allow(non_snake_case)] // matrix and frame names (J, R_WB) as in the dynamics code
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use locoman_description::Description;
 use locoman_model::{update, Data, Model, TaskFrames};
 
-struct Counting;
-static ALLOCATIONS: AtomicUsize = AtomicUsize::new(0);
-
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.dealloc(ptr, layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        ALLOCATIONS.fetch_add(1, Ordering::SeqCst);
-        // SAFETY: forwarded unchanged to the system allocator.
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-}
-
 #[global_allocator]
-static GLOBAL: Counting = Counting;
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 #[test]
 fn a_full_model_update_allocates_nothing_after_warm_up() {
@@ -53,13 +30,13 @@ fn a_full_model_update_allocates_nothing_after_warm_up() {
     let v: Vec<f64> = (0..model.nv).map(|i| 0.01 * i as f64).collect();
     update(&model, &mut data, &q, &v);
     tasks.update(&model, &data);
-    let before = ALLOCATIONS.load(Ordering::SeqCst);
+    let before = alloc_count::allocations();
     for k in 0..100 {
         q[7 + k % 18] += 0.001;
         update(&model, &mut data, &q, &v);
         tasks.update(&model, &data);
     }
-    let allocated = ALLOCATIONS.load(Ordering::SeqCst) - before;
+    let allocated = alloc_count::allocations() - before;
     assert_eq!(
         allocated, 0,
         "100 model updates allocated {allocated} times"
