@@ -189,8 +189,9 @@ fn gravity_acceleration(model: &Model, data: &Data, i: usize) -> Vector3<f64> {
     data.R_WB[i].transpose() * (-model.gravity)
 }
 
-/// `b(q, v) + g(q)` into `data.bias`, from the velocities of the last [`forward_velocities`].
-fn bias_from_velocities(model: &Model, data: &mut Data) {
+/// Each body's force `I (a + a_g) + v ×* (I v)` from the stored velocities and accelerations,
+/// gravity added, into `data.fn_`, `data.ff`.
+fn body_forces_with_gravity(model: &Model, data: &mut Data) {
     for i in 0..model.nbodies {
         let al = data.al[i] + gravity_acceleration(model, data, i);
         let (n, f) = body_force(
@@ -205,6 +206,11 @@ fn bias_from_velocities(model: &Model, data: &mut Data) {
         data.fn_[i] = n;
         data.ff[i] = f;
     }
+}
+
+/// `b(q, v) + g(q)` into `data.bias`, from the velocities of the last [`forward_velocities`].
+fn bias_from_velocities(model: &Model, data: &mut Data) {
+    body_forces_with_gravity(model, data);
     backward_pass(model, data, Out::Bias);
 }
 
@@ -253,20 +259,7 @@ pub fn rnea<'d>(
         data.aw[i] = Rt * awp + data.w[i].cross(&sqd) + sqdd;
         data.al[i] = Rt * (alp + awp.cross(t)) + data.vl[i].cross(&sqd);
     }
-    for i in 0..model.nbodies {
-        let al = data.al[i] + gravity_acceleration(model, data, i);
-        let (n, f) = body_force(
-            model.mass[i],
-            &model.h[i],
-            &model.I_O[i],
-            &data.w[i],
-            &data.vl[i],
-            &data.aw[i],
-            &al,
-        );
-        data.fn_[i] = n;
-        data.ff[i] = f;
-    }
+    body_forces_with_gravity(model, data);
     backward_pass(model, data, Out::Tau);
     // The stored accelerations now include v̇: they no longer are J̇q̇'s.
     data.velocities_valid = false;
