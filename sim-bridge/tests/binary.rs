@@ -1,0 +1,130 @@
+//! The `locoman-sim` binary as a user runs it: lockstep against a peer over LCM (private network
+//! namespace), bad arguments, and the headless snapshot.
+
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use locoman_types::channels;
+use locoman_types::locoman::{joint_command_t, robot_state_t};
+
+fn sim() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_locoman-sim"))
+}
+
+#[test]
+fn lockstep_run_answers_every_state_of_a_peer() {
+    if !lcm::netns::enter_or_reexec("lockstep_run_answers_every_state_of_a_peer") {
+        return;
+    }
+    let url = "udpm://239.255.76.67:7741?ttl=0";
+    let lcm = lcm::Lcm::new(Some(url)).unwrap();
+    let (sub, rx) = lcm
+        .subscribe_channel::<robot_state_t>(channels::STATE, 1000)
+        .unwrap();
+    lcm.set_queue_capacity(&sub, 1000).unwrap();
+    let mut child = sim()
+        .args([
+            "--lockstep",
+            "--duration",
+            "0.5",
+            "--pose",
+            "standing",
+            "--lcm-url",
+            url,
+        ])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    // A passive peer: every state answered with zero gains.
+    let (mut seq, mut last) = (0, robot_state_t::default());
+    let deadline = Instant::now() + Duration::from_secs(60);
+    while Instant::now() < deadline {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        lcm.handle_timeout(Duration::from_millis(10)).unwrap();
+        while let Ok(state) = rx.try_recv() {
+            seq += 1;
+            let cmd = joint_command_t {
+                seq,
+                state_seq: state.seq,
+                q_des: state.q,
+                ..Default::default()
+            };
+            lcm.publish_message(channels::COMMAND, &cmd).unwrap();
+            last = state;
+        }
+    }
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    assert!(text.contains("201 states, 0 unanswered"), "{text}");
+    assert_eq!(last.utime, 500_000);
+    assert_eq!(last.mode, robot_state_t::MODE_PASSIVE, "nobody armed it");
+    assert_eq!(last.commands_accepted, 200);
+}
+
+#[test]
+fn bad_arguments_are_refused_with_a_reason() {
+    for (args, needle) in [
+        (
+            &["--pose", "sitting"][..],
+            "--pose must be lying or standing",
+        ),
+        (
+            &["--duration", "-1"][..],
+            "--duration must be a positive number",
+        ),
+        (&["--frobnicate"][..], "unknown argument"),
+        (&["--config", "/nonexistent.toml"][..], "/nonexistent.toml"),
+    ] {
+        let out = sim().args(args).output().unwrap();
+        assert!(!out.status.success(), "{args:?} was accepted");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+    }
+}
+
+#[test]
+fn a_config_file_with_an_unknown_key_names_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("sim.toml");
+    std::fs::write(
+        &path,
+        "timestep = 0.0005\nfloor_frition = [1.0, 0.005, 0.0001]\n",
+    )
+    .unwrap();
+    let out = sim()
+        .args([
+            "--config",
+            path.to_str().unwrap(),
+            "--snapshot",
+            "/dev/null",
+        ])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("floor_frition"), "{err}");
+}
+
+#[test]
+fn snapshot_writes_a_png() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("robot.png");
+    let out = sim()
+        .args(["--snapshot", path.to_str().unwrap()])
+        .output()
+        .unwrap();
+    if !out.status.success() {
+        let err = String::from_utf8_lossy(&out.stderr);
+        panic!("snapshot failed (EGL: scripts/setup.sh installs libegl1 libgl1-mesa-dri): {err}");
+    }
+    let png = std::fs::read(&path).unwrap();
+    assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+    assert!(
+        png.len() > 10_000,
+        "a {}-byte picture is suspiciously small",
+        png.len()
+    );
+}
