@@ -44,10 +44,13 @@ struct Outcome {
 /// robot, answers every state with a gentle hold command, and sends `bad` once at state BAD_AT.
 fn scenario(url: &'static str, bad: Bad, duration_us: i64) -> Outcome {
     let done = Arc::new(AtomicBool::new(false));
-    let peer_done = done.clone();
-    let peer = std::thread::spawn(move || peer(url, bad, &peer_done));
-    // Let the peer subscribe before the first state.
-    std::thread::sleep(Duration::from_millis(50));
+    let ready = Arc::new(AtomicBool::new(false));
+    let (peer_done, peer_ready) = (done.clone(), ready.clone());
+    let peer = std::thread::spawn(move || peer(url, bad, &peer_done, &peer_ready));
+    // The first state goes out only once the peer has subscribed.
+    while !ready.load(Ordering::SeqCst) {
+        std::thread::sleep(Duration::from_millis(1));
+    }
     let lcm = Lcm::new(Some(url)).unwrap();
     let mut backend = FakeBackend::new(500, [0.2; 18]);
     let runtime = Runtime::new(
@@ -64,6 +67,8 @@ fn scenario(url: &'static str, bad: Bad, duration_us: i64) -> Outcome {
     };
     let stop = AtomicBool::new(false);
     let (stats, runtime) = node::run(&mut backend, runtime, &lcm, &config, &stop).unwrap();
+    // The last state is still in flight: let the peer receive it.
+    std::thread::sleep(Duration::from_millis(100));
     done.store(true, Ordering::SeqCst);
     let (states, max_tau) = peer.join().unwrap();
     Outcome {
@@ -74,7 +79,7 @@ fn scenario(url: &'static str, bad: Bad, duration_us: i64) -> Outcome {
     }
 }
 
-fn peer(url: &str, bad: Bad, done: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
+fn peer(url: &str, bad: Bad, done: &AtomicBool, ready: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
     let lcm = Lcm::new(Some(url)).unwrap();
     let (sub, rx) = lcm
         .subscribe_channel::<robot_state_t>(channels::STATE, 1000)
@@ -86,6 +91,7 @@ fn peer(url: &str, bad: Bad, done: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
         raw_in.lock().unwrap().push(m.data.to_vec())
     })
     .unwrap();
+    ready.store(true, Ordering::SeqCst);
     let mut seq = 0;
     let mut max_tau = 0.0f64;
     let mut armed = false;
@@ -136,10 +142,10 @@ fn peer(url: &str, bad: Bad, done: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
                 };
                 lcm.publish(channels::COMMAND, &bytes).unwrap();
             }
-            seq += 1;
-            good.seq = seq;
-            lcm.publish_message(channels::COMMAND, &good).unwrap();
-            if !armed {
+            // Arm once a command has been accepted, and before the answer to this state: the
+            // node handles messages in order and steps only after the answer, so the arming
+            // lands in the same control period in every run.
+            if !armed && seq > 0 {
                 let arm = estop_t {
                     action: estop_t::ACTION_ARM,
                     source: "test peer".into(),
@@ -148,6 +154,9 @@ fn peer(url: &str, bad: Bad, done: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
                 lcm.publish_message(channels::ESTOP, &arm).unwrap();
                 armed = true;
             }
+            seq += 1;
+            good.seq = seq;
+            lcm.publish_message(channels::COMMAND, &good).unwrap();
         }
     }
     let states = raw.lock().unwrap().clone();

@@ -66,7 +66,7 @@ struct Run {
 }
 
 /// Simulates `seconds` from `pose`, lockstep, with the stand-up script answering the states for
-/// which `answers` is true. The peer arms the robot after its first answer, and again whenever
+/// which `answers` is true. The peer arms the robot with its second answer, and again whenever
 /// `rearm` says so.
 fn simulate(
     url: &'static str,
@@ -117,7 +117,7 @@ fn simulate_with_timeout(
         lcm.set_queue_capacity(&tsub, 10_000).unwrap();
         peer_ready.store(true, Ordering::SeqCst);
         let mut script = StandUp::default();
-        let mut armed = false;
+        let (mut armed, mut answered) = (false, 0);
         let deadline = Instant::now() + Duration::from_secs(120);
         while !peer_done.load(Ordering::SeqCst) && Instant::now() < deadline {
             lcm.handle_timeout(Duration::from_millis(10)).unwrap();
@@ -128,9 +128,10 @@ fn simulate_with_timeout(
                 if !answers(&state) {
                     continue;
                 }
-                let cmd = script.answer(&state);
-                lcm.publish_message(channels::COMMAND, &cmd).unwrap();
-                if !armed || rearm(&state) {
+                // Arm once a command has been accepted, and before the answer to this state:
+                // the node handles messages in order and steps only after the answer, so the
+                // arming lands in the same control period in every run.
+                if (!armed && answered > 0) || rearm(&state) {
                     let arm = estop_t {
                         action: estop_t::ACTION_ARM,
                         utime: state.utime,
@@ -139,6 +140,9 @@ fn simulate_with_timeout(
                     lcm.publish_message(channels::ESTOP, &arm).unwrap();
                     armed = true;
                 }
+                let cmd = script.answer(&state);
+                lcm.publish_message(channels::COMMAND, &cmd).unwrap();
+                answered += 1;
             }
         }
     });
