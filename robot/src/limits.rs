@@ -20,6 +20,13 @@ pub struct JointLimits {
     pub kd_max: [f64; NUM_JOINTS],
 }
 
+/// The robot description lacks joints of the LCM joint order.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("the robot description has no joint for message joints {names:?}")]
+pub struct MissingJoints {
+    pub names: Vec<&'static str>,
+}
+
 /// Largest gains a command may carry, by joint group: leg motors (the MIT-protocol range of
 /// the Go1/CubeMars class is 0..500 N·m/rad and 0..5 N·m·s/rad at the motor; the runtime allows
 /// up to 20 for the damping of a stiff stance) and arm servos (XC330, whose effort is 0.9 N·m).
@@ -30,15 +37,19 @@ const KD_MAX_ARM: f64 = 2.0;
 
 impl JointLimits {
     /// The limits of the robot description (URDF position, velocity and effort limits), with
-    /// the gain limits of the joint group (legs: message joints 0..11, arms 12..17).
-    pub fn from_description(desc: &locoman_description::Description) -> JointLimits {
-        let mut l = JointLimits::symmetric(1.0, 1.0, 1.0, 1.0, 1.0);
-        for b in &desc.bodies[1..] {
-            let Some(j) = b.joint.as_ref() else { continue };
+    /// the gain limits of the joint group (legs: message joints 0..11, arms 12..17). Every one
+    /// of the 18 message joints must be in the description.
+    pub fn from_description(
+        desc: &locoman_description::Description,
+    ) -> Result<JointLimits, MissingJoints> {
+        let mut l = JointLimits::symmetric(0.0, 0.0, 0.0, 0.0, 0.0);
+        let mut seen = [false; NUM_JOINTS];
+        for j in desc.bodies.iter().filter_map(|b| b.joint.as_ref()) {
             let i = j.message_index;
             if i >= NUM_JOINTS {
                 continue;
             }
+            seen[i] = true;
             l.q_min[i] = j.limits.lower;
             l.q_max[i] = j.limits.upper;
             l.qd_max[i] = j.limits.velocity;
@@ -47,7 +58,15 @@ impl JointLimits {
             l.kp_max[i] = if leg { KP_MAX_LEG } else { KP_MAX_ARM };
             l.kd_max[i] = if leg { KD_MAX_LEG } else { KD_MAX_ARM };
         }
-        l
+        let missing: Vec<&'static str> = (0..NUM_JOINTS)
+            .filter(|&i| !seen[i])
+            .map(|i| locoman_types::joints::NAMES[i])
+            .collect();
+        if missing.is_empty() {
+            Ok(l)
+        } else {
+            Err(MissingJoints { names: missing })
+        }
     }
 
     /// The same limits on every joint: positions in ±`q`, and the given maxima (for tests and
@@ -86,5 +105,34 @@ impl JointLimits {
             }
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_come_from_the_urdf_for_every_message_joint() {
+        let l =
+            JointLimits::from_description(&locoman_description::Description::locoman()).unwrap();
+        assert_eq!(l.validate(), Ok(()));
+        // FR calf and the right arm's j1 (DESIGN §5, appendix A).
+        assert_eq!(
+            (l.q_min[2], l.q_max[2], l.tau_max[2]),
+            (-2.818, -0.888, 35.55)
+        );
+        assert!((l.q_max[12] - l.q_min[12] - 280f64.to_radians()).abs() < 1e-3);
+    }
+
+    #[test]
+    fn a_description_without_the_arms_is_refused_by_name() {
+        let urdf = locoman_description::LOCOMAN_URDF;
+        let mut desc = locoman_description::Description::from_urdf_str(urdf).unwrap();
+        desc.bodies
+            .retain(|b| b.joint.as_ref().is_none_or(|j| j.message_index < 12));
+        let e = JointLimits::from_description(&desc).unwrap_err();
+        assert_eq!(e.names.len(), 6);
+        assert!(e.to_string().contains("FR_arm_j1"), "{e}");
     }
 }

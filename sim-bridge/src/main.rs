@@ -142,7 +142,7 @@ fn main() -> Result<()> {
     }
 
     let desc = locoman_description::Description::locoman();
-    let limits = JointLimits::from_description(&desc);
+    let limits = JointLimits::from_description(&desc).context("robot description")?;
     let runtime =
         Runtime::new(RuntimeConfig::default(), limits).context("robot runtime settings")?;
     let lcm = lcm::Lcm::new(args.url.as_deref()).context("cannot open LCM")?;

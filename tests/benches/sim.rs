@@ -43,7 +43,7 @@ fn standing() -> MujocoBackend {
 fn runtime() -> Runtime {
     Runtime::new(
         RuntimeConfig::default(),
-        JointLimits::from_description(&Description::locoman()),
+        JointLimits::from_description(&Description::locoman()).unwrap(),
     )
     .unwrap()
 }

@@ -8,6 +8,7 @@
 //! - [`random_value`]: random JSON values of any LCM type, built from the parsed `.lcm` files
 //!   (independently of the generated code), with array sizes consistent with their size members.
 //! - [`Env`]: where the official LCM tools of the project's `.venv` live.
+//! - [`stand`]: a scripted stand-up command stream for the simulation scenarios.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;

@@ -161,7 +161,7 @@ fn simulate_with_timeout(
     };
     let runtime = Runtime::new(
         RuntimeConfig::default(),
-        JointLimits::from_description(&Description::locoman()),
+        JointLimits::from_description(&Description::locoman()).unwrap(),
     )
     .unwrap();
     let node_config = NodeConfig {
@@ -254,7 +254,7 @@ fn the_watchdog_damps_when_commands_stop_and_rearming_is_needed() {
     let states = decode(&run.states);
     let kd = RuntimeConfig::default().kd_damp;
     let desc = Description::locoman();
-    let limits = JointLimits::from_description(&desc);
+    let limits = JointLimits::from_description(&desc).unwrap();
     let last_answered = states.iter().rfind(|s| s.utime < 3_000_000).unwrap().utime;
     let damping_from = states
         .iter()

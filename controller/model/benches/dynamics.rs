@@ -15,12 +15,16 @@ use std::hint::black_box;
 use std::path::PathBuf;
 use std::time::Instant;
 
+#[path = "../tests/common/mod.rs"]
+#[allow(dead_code)] // the bench draws only near-standing states
+mod common;
+
+use common::{random_state, Spread};
 use locoman_description::Description;
 use locoman_model::{
     crba, forward_kinematics, forward_kinematics_velocity, frame_jacobian, frame_jdot_v, rnea,
     update, Data, Model, TaskFrames,
 };
-use nalgebra::UnitQuaternion;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -33,6 +37,15 @@ const TASK_FRAMES: [&str; 6] = [
     "FL_gripper",
 ];
 const STATES: usize = 64;
+
+/// States near standing: base 0.3 m up, tilted at most 0.3 rad, moderate velocities.
+const STANDING: Spread = Spread {
+    position: 0.0,
+    height: 0.3,
+    roll: 0.3,
+    pitch: 0.3,
+    speed: 1.0,
+};
 
 struct Stats {
     median: f64,
@@ -89,19 +102,7 @@ fn main() {
     let mut rng = StdRng::seed_from_u64(5);
     let states: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = (0..STATES)
         .map(|_| {
-            let mut q = model.neutral();
-            q[2] = 0.3;
-            let quat = UnitQuaternion::from_euler_angles(
-                rng.random_range(-0.3..0.3),
-                rng.random_range(-0.3..0.3),
-                rng.random_range(-3.0..3.0),
-            );
-            q[3..7].copy_from_slice(&[quat.w, quat.i, quat.j, quat.k]);
-            for (i, b) in desc.bodies[1..].iter().enumerate() {
-                let l = &b.joint.as_ref().unwrap().limits;
-                q[7 + i] = rng.random_range(l.lower.max(-3.0)..l.upper.min(3.0));
-            }
-            let v = (0..model.nv).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let (q, v) = random_state(&model, &desc, &mut rng, STANDING);
             let a = (0..model.nv).map(|_| rng.random_range(-1.0..1.0)).collect();
             (q, v, a)
         })

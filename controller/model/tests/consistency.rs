@@ -4,14 +4,17 @@
 
 #![allow(non_snake_case)] // matrix and frame names (J, R_WB) as in the dynamics code
 
+mod common;
+
+use common::{random_state, ANY};
 use locoman_description::Description;
 use locoman_model::{
     crba, forward_kinematics, frame_jacobian, frame_pose, gravity_forces, integrate, rnea, update,
     Data, Model, TaskFrames,
 };
-use nalgebra::{Matrix3, Matrix6xX, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix6xX, Vector3};
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 const TASK_FRAMES: [&str; 6] = [
     "FR_foot",
@@ -21,25 +24,6 @@ const TASK_FRAMES: [&str; 6] = [
     "FR_gripper",
     "FL_gripper",
 ];
-
-fn random_state(model: &Model, desc: &Description, rng: &mut StdRng) -> (Vec<f64>, Vec<f64>) {
-    let mut q = model.neutral();
-    for x in &mut q[..3] {
-        *x = rng.random_range(-1.0..1.0);
-    }
-    let quat = UnitQuaternion::from_euler_angles(
-        rng.random_range(-3.0..3.0),
-        rng.random_range(-1.5..1.5),
-        rng.random_range(-3.0..3.0),
-    );
-    q[3..7].copy_from_slice(&[quat.w, quat.i, quat.j, quat.k]);
-    for (i, b) in desc.bodies[1..].iter().enumerate() {
-        let l = &b.joint.as_ref().unwrap().limits;
-        q[7 + i] = rng.random_range(l.lower.max(-3.0)..l.upper.min(3.0));
-    }
-    let v = (0..model.nv).map(|_| rng.random_range(-2.0..2.0)).collect();
-    (q, v)
-}
 
 /// The rotation vector of a small rotation R, from its skew part: exact to O(θ³), where the
 /// general log map (through acos of the trace) loses half the digits at θ ≈ 1e-6.
@@ -60,7 +44,7 @@ fn jacobians_and_jdot_v_match_central_differences() {
     let mut J = Matrix6xX::zeros(model.nv);
     let mut worst = (0.0f64, 0.0f64);
     for _ in 0..200 {
-        let (q, v) = random_state(&model, &desc, &mut rng);
+        let (q, v) = random_state(&model, &desc, &mut rng, ANY);
         integrate(&model, &q, &v, eps, &mut qp);
         integrate(&model, &q, &v, -eps, &mut qm);
         update(&model, &mut data, &q, &v);
@@ -110,7 +94,7 @@ fn mass_matrix_is_symmetric_positive_definite_and_equals_rnea_columns() {
     let mut rng = StdRng::seed_from_u64(22);
     let zero = vec![0.0; model.nv];
     for _ in 0..300 {
-        let (q, v) = random_state(&model, &desc, &mut rng);
+        let (q, v) = random_state(&model, &desc, &mut rng, ANY);
         crba(&model, &mut data, &q);
         let A = data.mass_matrix.clone();
         let asym = (&A - A.transpose()).abs().max();
@@ -155,7 +139,7 @@ fn kinetic_energy_matches_the_bodies() {
     let mut qp = vec![0.0; model.nq];
     let mut qm = vec![0.0; model.nq];
     for _ in 0..50 {
-        let (q, v) = random_state(&model, &desc, &mut rng);
+        let (q, v) = random_state(&model, &desc, &mut rng, ANY);
         crba(&model, &mut data, &q);
         let vv = nalgebra::DVector::from_column_slice(&v);
         let from_a = 0.5 * (vv.transpose() * &data.mass_matrix * &vv)[(0, 0)];

@@ -7,16 +7,22 @@
 #![allow(non_snake_case)] // matrix and frame names (J, R_WB) as in the dynamics code
 
 use locoman_description::mjcf::{self, RobotMjcf, World};
+mod common;
+
+use common::{random_state, Spread, ANY};
 use locoman_description::Description;
 use locoman_model::{
     center_of_mass, forward_kinematics, frame_jacobian, frame_pose, update, Data, Model,
 };
 use mujoco_rs::prelude::*;
-use nalgebra::{DMatrix, Matrix6xX, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, Matrix6xX, Vector3};
 use rand::rngs::StdRng;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 
 const STATES: usize = 1000;
+
+/// As [`ANY`], with faster motion (the bias forces grow with the square of the velocities).
+const MUJOCO: Spread = Spread { speed: 3.0, ..ANY };
 
 /// For every MuJoCo velocity index, ours (the base's six are the same).
 fn dof_permutation(desc: &Description) -> Vec<usize> {
@@ -53,32 +59,6 @@ fn setup() -> (Description, Model, MjModel) {
     (desc, model, mj)
 }
 
-/// A random state: base anywhere, any orientation, joints within their limits.
-fn random_state(desc: &Description, rng: &mut StdRng) -> (Vec<f64>, Vec<f64>) {
-    let mut q = vec![0.0; 7];
-    for x in &mut q[..3] {
-        *x = rng.random_range(-1.0..1.0);
-    }
-    let quat = UnitQuaternion::from_euler_angles(
-        rng.random_range(-3.0..3.0),
-        rng.random_range(-1.5..1.5),
-        rng.random_range(-3.0..3.0),
-    );
-    q[3] = quat.w;
-    q[4] = quat.i;
-    q[5] = quat.j;
-    q[6] = quat.k;
-    for b in &desc.bodies[1..] {
-        let l = &b.joint.as_ref().unwrap().limits;
-        let (lo, hi) = (l.lower.max(-3.0), l.upper.min(3.0));
-        q.push(rng.random_range(lo..hi));
-    }
-    let v = (0..q.len() - 1)
-        .map(|_| rng.random_range(-3.0..3.0))
-        .collect();
-    (q, v)
-}
-
 fn max_abs(m: impl Iterator<Item = f64>) -> f64 {
     m.fold(0.0, |a, x| a.max(x.abs()))
 }
@@ -94,7 +74,7 @@ fn mass_matrix_and_bias_agree_with_mujoco_on_random_states() {
     let mut rng = StdRng::seed_from_u64(11);
     let (mut worst_a, mut worst_b) = (0.0f64, 0.0f64);
     for _ in 0..STATES {
-        let (q, v) = random_state(&desc, &mut rng);
+        let (q, v) = random_state(&model, &desc, &mut rng, MUJOCO);
         let (mq, mv) = to_mujoco(&perm, &q, &v);
         mjd.qpos_mut().copy_from_slice(&mq);
         mjd.qvel_mut().copy_from_slice(&mv);
@@ -167,7 +147,7 @@ fn frame_positions_and_jacobians_agree_with_mujoco() {
     let perm = dof_permutation(&desc);
     let mut rng = StdRng::seed_from_u64(12);
     for _ in 0..200 {
-        let (q, v) = random_state(&desc, &mut rng);
+        let (q, v) = random_state(&model, &desc, &mut rng, MUJOCO);
         let (mq, _) = to_mujoco(&perm, &q, &v);
         mjd.qpos_mut().copy_from_slice(&mq);
         mjd.forward();
@@ -217,7 +197,7 @@ fn total_mass_and_com_equal_mujocos() {
     let perm = dof_permutation(&desc);
     let mut rng = StdRng::seed_from_u64(13);
     for _ in 0..100 {
-        let (q, v) = random_state(&desc, &mut rng);
+        let (q, v) = random_state(&model, &desc, &mut rng, MUJOCO);
         let (mq, _) = to_mujoco(&perm, &q, &v);
         mjd.qpos_mut().copy_from_slice(&mq);
         mjd.forward();
