@@ -19,6 +19,8 @@
 //! assert!(!cmd.enable);
 //! ```
 
+pub mod wbic;
+
 use locoman_types::locoman::{joint_command_t, robot_state_t};
 
 /// Numbers every outgoing command and ties it to the state it answers.

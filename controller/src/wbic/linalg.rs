@@ -1,0 +1,362 @@
+//! Fixed-size linear algebra of the WBIC: the SVD pseudo-inverse of eq. (3) and the dynamically
+//! consistent pseudo-inverse of eq. (4), for the two row counts the hierarchy needs (3 for a
+//! task, 12 for the contact Jacobian of up to four feet). Everything lives on the stack.
+
+#[cfg(test)]
+use nalgebra::SVector;
+use nalgebra::{SMatrix, SymmetricEigen};
+
+/// Velocity dimension of LocoMan: 6 floating-base + 18 joints.
+pub const NV: usize = 24;
+
+/// Rows of the contact Jacobian: 3 per foot, 4 feet (unused rows are zero).
+pub const CONTACT_ROWS: usize = 12;
+
+/// `nv × nv`.
+pub type MatN = SMatrix<f64, NV, NV>;
+
+/// When a singular value counts as zero: `σ ≤ max(rcond·σ_max, atol)`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PinvTolerance {
+    pub rcond: f64,
+    pub atol: f64,
+}
+
+impl PinvTolerance {
+    #[inline]
+    fn cut(&self, sigma_max: f64) -> f64 {
+        (self.rcond * sigma_max).max(self.atol)
+    }
+}
+
+/// The mass matrix factored as `A = LᵀL` along the kinematic tree (Featherstone's LTL
+/// factorization): `L` is lower triangular with nonzeros only where a column is an ancestor of
+/// its row, so factoring and solving cost a few hundred flops instead of a dense Cholesky's
+/// thousands, and nothing fills in. The floating base counts as a chain of its six coordinates.
+#[derive(Debug, Clone)]
+pub struct MassFactor {
+    /// Parent of each velocity index in the tree, `NONE` for the root.
+    parent: [usize; NV],
+    l: Box<MatN>,
+}
+
+const NONE: usize = usize::MAX;
+
+impl MassFactor {
+    /// A factor for the tree whose body `i ≥ 1` hangs from body `parent[i]` by the joint of
+    /// velocity index `5 + i` (the `locoman_model::Model` layout).
+    pub fn new(body_parent: &[usize]) -> MassFactor {
+        assert_eq!(
+            body_parent.len(),
+            NV - 5,
+            "one body per joint plus the base"
+        );
+        let mut parent = [NONE; NV];
+        for (i, p) in parent.iter_mut().enumerate().take(6).skip(1) {
+            *p = i - 1;
+        }
+        for (body, &pb) in body_parent.iter().enumerate().skip(1) {
+            parent[5 + body] = if pb == 0 { 5 } else { 5 + pb };
+            assert!(parent[5 + body] < 5 + body, "bodies in topological order");
+        }
+        MassFactor {
+            parent,
+            l: Box::new(MatN::zeros()),
+        }
+    }
+
+    /// Factors `a` (symmetric positive definite; only entries between a coordinate and its
+    /// ancestors are read). Returns false if a pivot is not positive.
+    pub fn factor(&mut self, a: &MatN) -> bool {
+        let l = &mut *self.l;
+        l.copy_from(a);
+        let p = &self.parent;
+        for k in (0..NV).rev() {
+            let d = l[(k, k)];
+            if d.is_nan() || d <= 0.0 {
+                return false;
+            }
+            let d = d.sqrt();
+            l[(k, k)] = d;
+            let mut i = p[k];
+            while i != NONE {
+                l[(k, i)] /= d;
+                i = p[i];
+            }
+            let mut i = p[k];
+            while i != NONE {
+                let lki = l[(k, i)];
+                let mut j = i;
+                while j != NONE {
+                    l[(i, j)] -= lki * l[(k, j)];
+                    j = p[j];
+                }
+                i = p[i];
+            }
+        }
+        true
+    }
+
+    /// Solves `A x = b` in place (after [`MassFactor::factor`]).
+    pub fn solve_in_place(&self, x: &mut [f64]) {
+        let (l, p) = (&*self.l, &self.parent);
+        // Lᵀ y = b, from the leaves up.
+        for k in (0..NV).rev() {
+            x[k] /= l[(k, k)];
+            let xk = x[k];
+            let mut i = p[k];
+            while i != NONE {
+                x[i] -= l[(k, i)] * xk;
+                i = p[i];
+            }
+        }
+        // L x = y, from the root down.
+        for k in 0..NV {
+            let mut s = x[k];
+            let mut i = p[k];
+            while i != NONE {
+                s -= l[(k, i)] * x[i];
+                i = p[i];
+            }
+            x[k] = s / l[(k, k)];
+        }
+    }
+
+    /// `A⁻¹ mᵀ` for an `R`-row `m`.
+    pub fn solve_transposed<const R: usize>(
+        &self,
+        m: &SMatrix<f64, R, NV>,
+        out: &mut SMatrix<f64, NV, R>,
+    ) {
+        for r in 0..R {
+            let mut col = out.column_mut(r);
+            col.copy_from(&m.row(r).transpose());
+            self.solve_in_place(col.as_mut_slice());
+        }
+    }
+}
+
+/// Inverse of the leading `n × n` block of a symmetric `g` by Cholesky, into `out` (the rest of
+/// `out` zero), if `g − shift·I` is positive definite on that block, i.e. every eigenvalue of
+/// the block exceeds `shift`. Returns false otherwise (the caller then takes the eigen path).
+fn inverse_if_well_conditioned<const R: usize>(
+    g: &SMatrix<f64, R, R>,
+    n: usize,
+    shift: f64,
+    out: &mut SMatrix<f64, R, R>,
+) -> bool {
+    let mut l = SMatrix::<f64, R, R>::zeros();
+    for pass in 0..2 {
+        // Pass 0 tests g − shift·I; pass 1 factors g itself.
+        let s = if pass == 0 { shift } else { 0.0 };
+        for j in 0..n {
+            let mut d = g[(j, j)] - s;
+            for k in 0..j {
+                d -= l[(j, k)] * l[(j, k)];
+            }
+            if d.is_nan() || d <= 0.0 {
+                return false;
+            }
+            let d = d.sqrt();
+            l[(j, j)] = d;
+            for i in j + 1..n {
+                let mut x = g[(i, j)];
+                for k in 0..j {
+                    x -= l[(i, k)] * l[(j, k)];
+                }
+                l[(i, j)] = x / d;
+            }
+        }
+    }
+    // out = L⁻ᵀ L⁻¹, column by column: solve L y = e_c, then Lᵀ x = y.
+    out.fill(0.0);
+    for c in 0..n {
+        let mut y = [0.0; R];
+        for i in c..n {
+            let mut x = if i == c { 1.0 } else { 0.0 };
+            for k in c..i {
+                x -= l[(i, k)] * y[k];
+            }
+            y[i] = x / l[(i, i)];
+        }
+        for i in (0..n).rev() {
+            let mut x = y[i];
+            for k in i + 1..n {
+                x -= l[(k, i)] * out[(k, c)];
+            }
+            out[(i, c)] = x / l[(i, i)];
+        }
+    }
+    true
+}
+
+macro_rules! pseudo_inverses {
+    ($r:literal, $pinv:ident, $dyn_pinv:ident, $from_gram:ident) => {
+        /// `out = mt (m mt)⁺` for the first `rows` rows of `m` (the others must be zero), the
+        /// pseudo-inverse of the symmetric Gram matrix taken through its eigenvalues λ, `√λ`
+        /// counting as a singular value. When every `√λ` clears the tolerance (checked exactly
+        /// with a shifted Cholesky factorization against an upper bound of `σ_max`), the Gram
+        /// matrix is simply inverted by Cholesky; otherwise it is eigen-decomposed. Returns
+        /// the rank.
+        fn $from_gram(
+            m: &SMatrix<f64, $r, NV>,
+            mt: &SMatrix<f64, NV, $r>,
+            rows: usize,
+            tol: PinvTolerance,
+            out: &mut SMatrix<f64, NV, $r>,
+        ) -> usize {
+            let mut gram: SMatrix<f64, $r, $r> = m * mt;
+            gram = (gram + gram.transpose()) * 0.5;
+            let mut inv: SMatrix<f64, $r, $r> = SMatrix::zeros();
+            // trace ≥ λ_max, so this cut is at least the exact one.
+            let cut = tol.cut(gram.trace().max(0.0).sqrt());
+            if rows > 0 && inverse_if_well_conditioned(&gram, rows, cut * cut, &mut inv) {
+                out.gemm(1.0, mt, &inv, 0.0);
+                return rows;
+            }
+            let eig = SymmetricEigen::new(gram);
+            let sigma_max = eig.eigenvalues.max().max(0.0).sqrt();
+            let cut = tol.cut(sigma_max);
+            let mut rank = 0;
+            for k in 0..$r {
+                let l = eig.eigenvalues[k];
+                if l > 0.0 && l.sqrt() > cut {
+                    rank += 1;
+                    let e = eig.eigenvectors.column(k);
+                    inv.ger(1.0 / l, &e, &e, 1.0);
+                }
+            }
+            out.gemm(1.0, mt, &inv, 0.0);
+            rank
+        }
+
+        /// SVD pseudo-inverse (appendix eq. 3) of a
+        #[doc = concat!(stringify!($r), "-row matrix into `out`; returns its rank.")]
+        /// Only the first `rows` rows may be nonzero.
+        ///
+        /// Computed as `mᵀ(m mᵀ)⁺` from the eigen-decomposition `m mᵀ = U Σ² Uᵀ`, which is the
+        /// SVD `m = U Σ Vᵀ` without forming `V`; the tolerance applies to `σ`.
+        pub fn $pinv(
+            m: &SMatrix<f64, $r, NV>,
+            rows: usize,
+            tol: PinvTolerance,
+            out: &mut SMatrix<f64, NV, $r>,
+        ) -> usize {
+            let mt = m.transpose();
+            $from_gram(m, &mt, rows, tol, out)
+        }
+
+        /// Dynamically consistent pseudo-inverse (appendix eq. 4) `A⁻¹mᵀ(m A⁻¹ mᵀ)⁺` of a
+        #[doc = concat!(stringify!($r), "-row matrix into `out`; returns its rank.")]
+        /// Only the first `rows` rows may be nonzero.
+        ///
+        /// With `A = LᵀL` this is `L⁻¹(m L⁻¹)†`, the SVD pseudo-inverse in the metric of the mass
+        /// matrix, with the same tolerance on the singular values of `m L⁻¹`. `a_inv_mt`
+        /// receives `A⁻¹mᵀ`.
+        pub fn $dyn_pinv(
+            m: &SMatrix<f64, $r, NV>,
+            rows: usize,
+            mass: &MassFactor,
+            tol: PinvTolerance,
+            a_inv_mt: &mut SMatrix<f64, NV, $r>,
+            out: &mut SMatrix<f64, NV, $r>,
+        ) -> usize {
+            mass.solve_transposed(m, a_inv_mt);
+            $from_gram(m, a_inv_mt, rows, tol, out)
+        }
+    };
+}
+
+pseudo_inverses!(3, pinv3, dyn_pinv3, from_gram3);
+pseudo_inverses!(12, pinv12, dyn_pinv12, from_gram12);
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const TOL: PinvTolerance = PinvTolerance {
+        rcond: 1e-3,
+        atol: 1e-9,
+    };
+
+    fn sample<const R: usize>(seed: u64) -> SMatrix<f64, R, NV> {
+        // A small deterministic generator keeps these unit tests free of dependencies.
+        let mut s = seed
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        SMatrix::from_fn(|_, _| {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((s >> 11) as f64 / (1u64 << 53) as f64) * 2.0 - 1.0
+        })
+    }
+
+    /// An SPD matrix with the sparsity of a tree whose every body hangs from the base (the
+    /// base's 6×6 block dense): what `MassFactor::new(&[0; 19])` reads.
+    fn dense_spd() -> MatN {
+        let b = SMatrix::<f64, NV, NV>::from_fn(|r, c| ((r * 7 + c * 3) % 11) as f64 * 0.1);
+        let mut a = b * b.transpose() + MatN::identity() * 200.0;
+        for r in 6..NV {
+            for c in 6..NV {
+                if r != c {
+                    a[(r, c)] = 0.0;
+                }
+            }
+        }
+        a
+    }
+
+    #[test]
+    fn tree_factor_solves_like_a_dense_cholesky() {
+        let a = dense_spd();
+        let mut mass = MassFactor::new(&[0; NV - 5]);
+        assert!(mass.factor(&a));
+        let b = SVector::<f64, NV>::from_fn(|r, _| (r as f64 * 0.37).sin());
+        let mut x = b;
+        mass.solve_in_place(x.as_mut_slice());
+        let expected = a.cholesky().unwrap().solve(&b);
+        assert!((x - expected).amax() < 1e-12, "{}", (x - expected).amax());
+        assert!(!mass.factor(&(-a)));
+    }
+
+    #[test]
+    fn pinv_satisfies_the_penrose_conditions() {
+        let m = sample::<3>(1);
+        let mut p = SMatrix::<f64, NV, 3>::zeros();
+        assert_eq!(pinv3(&m, 3, TOL, &mut p), 3);
+        assert!((m * p * m - m).amax() < 1e-12);
+        assert!((p * m * p - p).amax() < 1e-12);
+        let mp = m * p;
+        assert!((mp - mp.transpose()).amax() < 1e-12);
+    }
+
+    #[test]
+    fn pinv_cuts_small_singular_values() {
+        let mut m = sample::<12>(2);
+        let r0 = m.row(0).into_owned();
+        m.row_mut(5).copy_from(&r0);
+        for c in 0..NV {
+            m[(11, c)] = 0.0;
+        }
+        let mut p = SMatrix::<f64, NV, 12>::zeros();
+        assert_eq!(pinv12(&m, 12, TOL, &mut p), 10);
+        assert!((m * p * m - m).amax() < 1e-10);
+    }
+
+    #[test]
+    fn dynamically_consistent_inverse_is_a_right_inverse_and_consistent() {
+        let a = dense_spd();
+        let mut mass = MassFactor::new(&[0; NV - 5]);
+        assert!(mass.factor(&a));
+        let m = sample::<3>(3);
+        let (mut ait, mut d) = (
+            SMatrix::<f64, NV, 3>::zeros(),
+            SMatrix::<f64, NV, 3>::zeros(),
+        );
+        assert_eq!(dyn_pinv3(&m, 3, &mass, TOL, &mut ait, &mut d), 3);
+        assert!((m * d - SMatrix::<f64, 3, 3>::identity()).amax() < 1e-10);
+        let consistency = d.transpose() * a * (MatN::identity() - d * m);
+        assert!(consistency.amax() < 1e-9, "{}", consistency.amax());
+    }
+}

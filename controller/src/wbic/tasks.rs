@@ -1,0 +1,187 @@
+//! The WBIC's tasks: what each tracks, its Jacobian and J̇q̇ from the model, and its desired
+//! values. Orientation errors live on SO(3): `e = log(R̄ Rᵀ)`, the rotation vector (world
+//! frame) that turns the actual orientation into the desired one; the matching velocity is the
+//! world-frame angular velocity `ω_W`, which is what the angular rows of the world-aligned
+//! frame Jacobian produce.
+
+use nalgebra::{Matrix3, Rotation3, Vector3};
+
+use super::config::ModeGains;
+
+/// A leg, in LCM joint order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Leg {
+    FrontRight = 0,
+    FrontLeft = 1,
+    RearRight = 2,
+    RearLeft = 3,
+}
+
+impl Leg {
+    pub const ALL: [Leg; 4] = [
+        Leg::FrontRight,
+        Leg::FrontLeft,
+        Leg::RearRight,
+        Leg::RearLeft,
+    ];
+
+    /// Index 0..3 (FR, FL, RR, RL).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Name of the foot frame in the description.
+    pub fn foot_frame(self) -> &'static str {
+        ["FR_foot", "FL_foot", "RR_foot", "RL_foot"][self.index()]
+    }
+}
+
+/// A loco-manipulator (mounted on a front calf).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Arm {
+    /// On the front-right calf; joints 12..14.
+    Right = 0,
+    /// On the front-left calf; joints 15..17.
+    Left = 1,
+}
+
+impl Arm {
+    pub const ALL: [Arm; 2] = [Arm::Right, Arm::Left];
+
+    /// Index 0..1 (right, left).
+    pub fn index(self) -> usize {
+        self as usize
+    }
+
+    /// Name of the gripper frame in the description.
+    pub fn gripper_frame(self) -> &'static str {
+        ["FR_gripper", "FL_gripper"][self.index()]
+    }
+
+    /// Index of the arm's first joint in the 18-joint order.
+    pub fn first_joint(self) -> usize {
+        12 + 3 * self.index()
+    }
+}
+
+/// What a task tracks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum TaskKind {
+    /// Position of the base (trunk) origin in the world.
+    TorsoPosition,
+    /// Orientation of the base in the world.
+    TorsoOrientation,
+    /// Position of a foot centre in the world.
+    FootPosition(Leg),
+    /// Position of a gripper frame in the world.
+    GripperPosition(Arm),
+    /// Orientation of a gripper frame in the world.
+    GripperOrientation(Arm),
+    /// The three joint angles of an arm (holds a stowed arm).
+    ArmPosture(Arm),
+}
+
+impl TaskKind {
+    /// Short name, as published in `wbic_debug_t.task_names`.
+    pub fn name(self) -> &'static str {
+        match self {
+            TaskKind::TorsoPosition => "torso_position",
+            TaskKind::TorsoOrientation => "torso_orientation",
+            TaskKind::FootPosition(Leg::FrontRight) => "FR_foot_position",
+            TaskKind::FootPosition(Leg::FrontLeft) => "FL_foot_position",
+            TaskKind::FootPosition(Leg::RearRight) => "RR_foot_position",
+            TaskKind::FootPosition(Leg::RearLeft) => "RL_foot_position",
+            TaskKind::GripperPosition(Arm::Right) => "FR_gripper_position",
+            TaskKind::GripperPosition(Arm::Left) => "FL_gripper_position",
+            TaskKind::GripperOrientation(Arm::Right) => "FR_gripper_orientation",
+            TaskKind::GripperOrientation(Arm::Left) => "FL_gripper_orientation",
+            TaskKind::ArmPosture(Arm::Right) => "FR_arm_posture",
+            TaskKind::ArmPosture(Arm::Left) => "FL_arm_posture",
+        }
+    }
+
+    /// Whether the task tracks an orientation (its target is [`TaskTarget::rotation`]).
+    pub fn is_orientation(self) -> bool {
+        matches!(
+            self,
+            TaskKind::TorsoOrientation | TaskKind::GripperOrientation(_)
+        )
+    }
+
+    /// The eq. (2) gains `(K_p, K_d)` of this task in a mode (appendix Table V).
+    pub fn gains(self, g: &ModeGains) -> (&[f64; 3], &[f64; 3]) {
+        match self {
+            TaskKind::TorsoPosition => (&g.torso_position_kp, &g.torso_position_kd),
+            TaskKind::TorsoOrientation => (&g.torso_orientation_kp, &g.torso_orientation_kd),
+            TaskKind::FootPosition(_) => (&g.foot_position_kp, &g.foot_position_kd),
+            TaskKind::GripperPosition(_) => (&g.gripper_position_kp, &g.gripper_position_kd),
+            TaskKind::GripperOrientation(_) => {
+                (&g.gripper_orientation_kp, &g.gripper_orientation_kd)
+            }
+            TaskKind::ArmPosture(_) => (&g.posture_kp, &g.posture_kd),
+        }
+    }
+}
+
+/// Desired values of a task: `x̄`, `x̄̇`, `x̄̈` (eq. 1–2).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskTarget {
+    /// Desired position (m, world) or, for a posture task, joint angles (rad). Unused by
+    /// orientation tasks.
+    pub position: Vector3<f64>,
+    /// Desired orientation `R̄` in the world, for orientation tasks.
+    pub rotation: Matrix3<f64>,
+    /// Desired velocity: linear (m/s, world), angular (rad/s, world) or joint rates (rad/s).
+    pub velocity: Vector3<f64>,
+    /// Desired acceleration, same frames as `velocity`.
+    pub acceleration: Vector3<f64>,
+}
+
+impl TaskTarget {
+    /// Hold a position (or joint angles) still.
+    pub fn hold(position: Vector3<f64>) -> TaskTarget {
+        TaskTarget {
+            position,
+            ..TaskTarget::default()
+        }
+    }
+
+    /// Hold an orientation still.
+    pub fn hold_rotation(rotation: Matrix3<f64>) -> TaskTarget {
+        TaskTarget {
+            rotation,
+            ..TaskTarget::default()
+        }
+    }
+
+    /// Whether every number is finite.
+    pub fn is_finite(&self) -> bool {
+        self.position.iter().all(|x| x.is_finite())
+            && self.rotation.iter().all(|x| x.is_finite())
+            && self.velocity.iter().all(|x| x.is_finite())
+            && self.acceleration.iter().all(|x| x.is_finite())
+    }
+}
+
+impl Default for TaskTarget {
+    fn default() -> TaskTarget {
+        TaskTarget {
+            position: Vector3::zeros(),
+            rotation: Matrix3::identity(),
+            velocity: Vector3::zeros(),
+            acceleration: Vector3::zeros(),
+        }
+    }
+}
+
+/// A task and its desired values, as given to one tick.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Task {
+    pub kind: TaskKind,
+    pub target: TaskTarget,
+}
+
+/// The orientation error `log(R̄ Rᵀ)` (world frame).
+pub fn orientation_error(desired: &Matrix3<f64>, actual: &Matrix3<f64>) -> Vector3<f64> {
+    Rotation3::from_matrix_unchecked(desired * actual.transpose()).scaled_axis()
+}
