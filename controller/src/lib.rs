@@ -2,9 +2,10 @@
 //! with exactly one `joint_command_t` on `LOCOMAN_COMMAND`. It has no timer of its own, so the
 //! same code runs in lockstep simulation, in real time and on the robot.
 //!
-//! Estimation, the state machine, the gait and the whole-body controller come in later; today
-//! the controller knows one behaviour, [`passive_command`] (MIT's passive state: no torque,
-//! robot-side damping), and the bookkeeping every answer needs ([`Answerer`]).
+//! The whole-body impulse controller is [`wbic`]. Estimation, the state machine and the gait
+//! come in later; today the process knows one behaviour, [`passive_command`] (MIT's passive
+//! state: no torque, robot-side damping), and the bookkeeping every answer needs
+//! ([`Answerer`]).
 //!
 //! ```
 //! use locoman_controller::{Answerer, passive_command};

@@ -564,3 +564,41 @@ fn orientation_error_is_the_world_rotation_vector_from_actual_to_desired() {
     assert!((e - turn.scaled_axis()).amax() < 1e-12, "{e}");
     let _ = frame_pose; // (frame poses are checked through the tasks above)
 }
+
+#[test]
+fn velocity_feedback_damps_motion() {
+    // Torso moving at 0.5 m/s forward and rolling at 0.4 rad/s, targets at rest where it is:
+    // eq. (2) must brake both, K_d·(0 − ẋ).
+    let mut wbic = new_wbic();
+    let q = wbic.nominal_stand(0.28);
+    let mut v = [0.0; 24];
+    v[0] = 0.5;
+    v[3] = 0.4;
+    let tasks = hold_current(&wbic, &q);
+    let out = wbic.tick(&four_feet_input(&q, &v, &tasks)).unwrap();
+    let g = WbicConfig::default().mode(OperationMode::Stance).clone();
+    assert!((out.tasks[0].xdd_cmd[0] + g.torso_position_kd[0] * 0.5).abs() < 1e-12);
+    assert!((out.tasks[1].xdd_cmd[0] + g.torso_orientation_kd[0] * 0.4).abs() < 1e-12);
+    assert!(out.tasks[0].xdd_cmd[0] < 0.0 && out.tasks[1].xdd_cmd[0] < 0.0);
+}
+
+#[test]
+fn the_public_relaxation_weights_hold_the_robot_short_by_the_predicted_fraction() {
+    // With Q2 = [20, 20, 5, 1, 1, 0.2] the QP gives up Q1·m²/(n·Q2z) of the weight; the
+    // default weights (×1000) are chosen from this.
+    let mut cfg = WbicConfig::default();
+    cfg.qp.relaxation_weight = [20.0, 20.0, 5.0, 1.0, 1.0, 0.2];
+    let mut wbic = Wbic::new(&Description::locoman(), cfg.clone()).unwrap();
+    let q = wbic.nominal_stand(0.28);
+    let v = [0.0; 24];
+    let tasks = hold_current(&wbic, &q);
+    let out = wbic.tick(&four_feet_input(&q, &v, &tasks)).unwrap().clone();
+    let m = wbic.total_mass();
+    let shortfall = 1.0 - out.forces.iter().map(|f| f[2]).sum::<f64>() / (m * 9.81);
+    let predicted = cfg.qp.force_weight * m * m / (4.0 * 5.0);
+    println!("shortfall {shortfall:.3e}, predicted {predicted:.3e}");
+    assert!(
+        (shortfall / predicted - 1.0).abs() < 0.02,
+        "shortfall {shortfall:e}, predicted {predicted:e}"
+    );
+}

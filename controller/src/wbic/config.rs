@@ -248,7 +248,15 @@ pub struct QpConfig {
     pub force_weight: f64,
     /// Q2 of eq. (7): weight of the floating-base acceleration relaxation, linear x, y, z
     /// (world frame, (m/s²)⁻²) then angular x, y, z (base frame, (rad/s²)⁻²).
-    /// Default `[2e4, 2e4, 5e3, 1e3, 1e3, 200]`.
+    /// Default `[2e4, 2e4, 5e3, 1e3, 1e3, 200]`: the public LocoMan implementation's
+    /// `[20, 20, 5, 1, 1, 0.2]` times 1000, with its Q1 unchanged.
+    ///
+    /// Why scaled: the QP trades force for relaxation at the ratio Q1/Q2. For a robot of mass
+    /// m standing on n feet the vertical optimum gives up the fraction ≈ Q1·m²/(n·Q2z) of the
+    /// weight to a downward relaxation: 7.6e-5 with the public weights (the robot is held
+    /// 9 mN short and the torso task's acceleration is not what the torques realize), 7.6e-8
+    /// with these. Only the ratio matters; the pattern across the six axes, which decides what
+    /// gives way when the friction cone cannot supply a demand, is the public one.
     pub relaxation_weight: [f64; 6],
     /// μ of the friction pyramid, dimensionless. Default 0.6.
     pub friction_coefficient: f64,

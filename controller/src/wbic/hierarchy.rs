@@ -124,9 +124,20 @@ impl Hierarchy {
         let mut j_pre = SMatrix::<f64, 3, NV>::zeros();
         for (i, t) in tasks.iter().enumerate() {
             let j = &t.jacobian;
+            // A task's Jacobian touches only its chain's columns (base and a leg, or an arm's
+            // joints): the products J·N run over those.
+            let mut cols = [0usize; NV];
+            let mut ncols = 0;
+            for c in 0..NV {
+                if j[(0, c)] != 0.0 || j[(1, c)] != 0.0 || j[(2, c)] != 0.0 {
+                    cols[ncols] = c;
+                    ncols += 1;
+                }
+            }
+            let cols = &cols[..ncols];
 
             // Kinematic chain: positions and velocities.
-            j_pre.gemm(1.0, j, &*self.n, 0.0);
+            sparse_rows_times(j, cols, &self.n, &mut j_pre);
             self.ranks[i] = pinv3(&j_pre, 3, tol, &mut pinv) as u8;
             let e = t.pos_err - j * self.delta_q;
             self.delta_q.gemv(1.0, &pinv, &e, 1.0);
@@ -137,12 +148,13 @@ impl Hierarchy {
             self.n.gemm(-1.0, &pinv, &j_pre, 1.0);
 
             // Dynamic chain: accelerations.
-            j_pre.gemm(1.0, j, &*self.n_dyn, 0.0);
+            sparse_rows_times(j, cols, &self.n_dyn, &mut j_pre);
             dyn_pinv3(&j_pre, 3, mass, tol, &mut aux, &mut pinv);
             let e = t.acc_cmd - t.jdot_v - j * self.qdd;
             self.qdd.gemv(1.0, &pinv, &e, 1.0);
-            aux.gemm(1.0, &*self.n_dyn, &pinv, 0.0);
-            self.n_dyn.gemm(-1.0, &aux, &j_pre, 1.0);
+            // N^dyn_{i−1} J‡ = J‡ (N^dyn A⁻¹ = A⁻¹ N^dynᵀ and N^dyn is idempotent), so
+            // N^dyn_{i−1}(I − J‡J_pre) = N^dyn_{i−1} − J‡J_pre.
+            self.n_dyn.gemm(-1.0, &pinv, &j_pre, 1.0);
         }
         for r in self.ranks.iter_mut().skip(tasks.len()) {
             *r = 0;
@@ -157,5 +169,26 @@ impl Hierarchy {
     /// The dynamic null-space projector after the last task.
     pub fn null_space_dyn(&self) -> &MatN {
         &self.n_dyn
+    }
+}
+
+/// `out = j · n` where only the columns `cols` of `j` are nonzero.
+fn sparse_rows_times(
+    j: &SMatrix<f64, 3, NV>,
+    cols: &[usize],
+    n: &MatN,
+    out: &mut SMatrix<f64, 3, NV>,
+) {
+    for k in 0..NV {
+        let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
+        for &col in cols {
+            let x = n[(col, k)];
+            a += j[(0, col)] * x;
+            b += j[(1, col)] * x;
+            c += j[(2, col)] * x;
+        }
+        out[(0, k)] = a;
+        out[(1, k)] = b;
+        out[(2, k)] = c;
     }
 }

@@ -37,6 +37,8 @@ impl PinvTolerance {
 pub struct MassFactor {
     /// Parent of each velocity index in the tree, `NONE` for the root.
     parent: [usize; NV],
+    /// 1 where `L` may be nonzero (a coordinate and its ancestors), 0 elsewhere.
+    pattern: Box<MatN>,
     l: Box<MatN>,
 }
 
@@ -59,8 +61,17 @@ impl MassFactor {
             parent[5 + body] = if pb == 0 { 5 } else { 5 + pb };
             assert!(parent[5 + body] < 5 + body, "bodies in topological order");
         }
+        let mut pattern = MatN::zeros();
+        for k in 0..NV {
+            let mut i = k;
+            while i != NONE {
+                pattern[(k, i)] = 1.0;
+                i = parent[i];
+            }
+        }
         MassFactor {
             parent,
+            pattern: Box::new(pattern),
             l: Box::new(MatN::zeros()),
         }
     }
@@ -94,6 +105,9 @@ impl MassFactor {
                 i = p[i];
             }
         }
+        // Clear what the factorization did not write (A's other entries), so that `L` can be
+        // used by dense triangular solves.
+        l.component_mul_assign(&self.pattern);
         true
     }
 
@@ -128,11 +142,11 @@ impl MassFactor {
         m: &SMatrix<f64, R, NV>,
         out: &mut SMatrix<f64, NV, R>,
     ) {
-        for r in 0..R {
-            let mut col = out.column_mut(r);
-            col.copy_from(&m.row(r).transpose());
-            self.solve_in_place(col.as_mut_slice());
-        }
+        // Dense triangular solves on the cleared factor: branch-free, faster here than
+        // walking the tree per column.
+        m.transpose_to(out);
+        self.l.tr_solve_lower_triangular_mut(out);
+        self.l.solve_lower_triangular_mut(out);
     }
 }
 

@@ -73,6 +73,7 @@ pub struct ContactQp {
     /// Index into `a_values` of equality entry (row, column).
     eq_index: [[usize; NX]; NEQ],
     b: Vec<f64>,
+    fz_min: f64,
     /// Forces of the last solve, world frame, per foot.
     pub forces: [[f64; 3]; 4],
     /// Relaxation of the last solve.
@@ -191,6 +192,7 @@ impl ContactQp {
             a_values: nzval,
             eq_index,
             b,
+            fz_min: cfg.fz_min,
             forces: [[0.0; 3]; 4],
             delta: Vector6::zeros(),
             status: QpStatus::NotRun,
@@ -235,6 +237,22 @@ impl ContactQp {
                 self.a_values[self.eq_index[r][c]] = v;
             }
             self.b[r] = -h_f[r];
+        }
+        // A swing foot's force is free of the dynamics and pulled to zero by Q1. At zero, the
+        // apex of its pyramid, all five cone rows would be active, a degenerate vertex that
+        // costs the interior-point method extra iterations; widening its rows by 1 N makes
+        // zero an interior point. (Its value is discarded either way.)
+        for (foot, &down) in stance.iter().enumerate() {
+            let base = NEQ + ROWS_PER_FOOT * foot;
+            let (lower, cone) = if down {
+                (-self.fz_min, 0.0)
+            } else {
+                (1.0, 1.0)
+            };
+            self.b[base] = lower;
+            for r in 1..5 {
+                self.b[base + r] = cone;
+            }
         }
         // Updates cannot fail: the pattern and sizes are the ones the solver was built with,
         // and presolve and zero dropping are off.
