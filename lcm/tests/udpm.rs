@@ -327,7 +327,9 @@ fn fileno_polls_readable_when_a_message_waits() {
         return;
     }
     use std::os::fd::AsRawFd;
-    let lcm = Lcm::new(None).unwrap();
+    // A port of its own: the socket turns readable on any packet of the group, and the other
+    // tests of this binary publish on the default one at the same time.
+    let lcm = Lcm::new(Some("udpm://239.255.76.67:7751?ttl=0")).unwrap();
     let sub = lcm.subscribe_raw("POLL_RAW", |_| {}).unwrap();
     let poll = |ms| {
         let mut fds = [libc::pollfd {
