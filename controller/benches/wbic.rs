@@ -184,6 +184,31 @@ fn main() {
             black_box(out);
         });
         report(format!("tick, {name}, {} tasks", tasks.len()), &s);
+        // Where the time goes inside the tick (medians of the phases of the timed ticks).
+        let mut phases: [Vec<f64>; 4] = Default::default();
+        for i in 0..calls.min(5000) {
+            let (q, v) = &states[i % STATES];
+            let input = WbicInput {
+                q,
+                v,
+                mode,
+                stance,
+                tasks: &tasks,
+            };
+            let t = wbic.tick(&input).unwrap().times;
+            for (p, x) in phases
+                .iter_mut()
+                .zip([t.model, t.hierarchy, t.qp, t.torques])
+            {
+                p.push(x as f64);
+            }
+        }
+        for (p, label) in phases
+            .into_iter()
+            .zip(["model", "hierarchy", "QP", "torques"])
+        {
+            report(format!("  in the tick: {label}"), &stats(p));
+        }
         assert!(
             worst_residual < 1e-6,
             "base rows of eq. (8) not zero: {worst_residual}"

@@ -264,9 +264,10 @@ pub struct QpConfig {
     pub fz_min: f64,
     /// Largest normal force of a stance foot, N per foot. Default 150.
     pub fz_max: f64,
-    /// Duality-gap and feasibility tolerance of the QP solver. Default 1e-6 (one or two
-    /// interior-point iterations fewer than 1e-8; the forces of a standing robot still sum to
-    /// its weight within 1e-7).
+    /// Duality-gap and feasibility tolerance of the QP solver. Default 1e-5: each decade
+    /// tighter costs about one interior-point iteration (≈ 8 µs here), and at 1e-5 the forces
+    /// of a standing robot still sum to its weight within 1e-7 and keep inside the friction
+    /// pyramid to 1e-6 relative (the WBIC tests check both).
     pub tolerance: f64,
     /// Iteration limit of the QP solver. Default 50.
     pub max_iterations: u32,
@@ -280,7 +281,7 @@ impl Default for QpConfig {
             friction_coefficient: 0.6,
             fz_min: 0.0,
             fz_max: 150.0,
-            tolerance: 1e-6,
+            tolerance: 1e-5,
             max_iterations: 50,
         }
     }
@@ -859,7 +860,7 @@ mod tests {
         assert_eq!(cfg.qp.relaxation_weight, [2e4, 2e4, 5e3, 1e3, 1e3, 200.0]);
         assert_eq!(cfg.qp.friction_coefficient, 0.6);
         assert_eq!((cfg.qp.fz_min, cfg.qp.fz_max), (0.0, 150.0));
-        assert_eq!((cfg.qp.tolerance, cfg.qp.max_iterations), (1e-6, 50));
+        assert_eq!((cfg.qp.tolerance, cfg.qp.max_iterations), (1e-5, 50));
         assert_eq!(
             (cfg.hierarchy.pinv_rcond, cfg.hierarchy.pinv_atol),
             (1e-3, 1e-9)

@@ -74,6 +74,7 @@ use locoman_description::Description;
 use locoman_model::{Data, Model, TaskFrames};
 use locoman_types::locoman::joint_command_t;
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
+use std::time::Instant;
 
 /// Joints of LocoMan (12 leg + 6 arm).
 pub const NUM_JOINTS: usize = 18;
@@ -199,6 +200,21 @@ pub struct WbicOutput {
     pub num_tasks: usize,
     /// Operation mode of the tick.
     pub mode: OperationMode,
+    /// Where the tick's time went.
+    pub times: PhaseTimes,
+}
+
+/// Wall-clock time of the phases of one tick, nanoseconds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PhaseTimes {
+    /// Model update: kinematics, A, b + g, frame Jacobians and J̇q̇.
+    pub model: u32,
+    /// Task rows, eq. (2) and the hierarchy of eqs. (1), (5), (6).
+    pub hierarchy: u32,
+    /// The QP of eq. (7), with its data update.
+    pub qp: u32,
+    /// Eq. (8) and the outputs.
+    pub torques: u32,
 }
 
 impl Default for WbicOutput {
@@ -219,6 +235,7 @@ impl Default for WbicOutput {
             tasks: [TaskReport::default(); MAX_TASKS],
             num_tasks: 0,
             mode: OperationMode::Stance,
+            times: PhaseTimes::default(),
         }
     }
 }
@@ -382,10 +399,12 @@ impl Wbic {
         self.check(input)?;
         let (q, v) = (input.q, input.v);
         let model = &self.model;
+        let t0 = Instant::now();
         locoman_model::update(model, &mut self.data, q, v);
         self.frames.update(model, &self.data);
         let data = &self.data;
 
+        let t1 = Instant::now();
         // A, factored along the tree.
         for c in 0..NV {
             for r in 0..NV {
@@ -497,6 +516,7 @@ impl Wbic {
             self.tol,
         );
 
+        let t2 = Instant::now();
         // Eq. (7).
         let mut h = SVector::<f64, NV>::zeros();
         h.gemv(1.0, &*self.a, &self.hierarchy.qdd, 0.0);
@@ -508,6 +528,7 @@ impl Wbic {
             SMatrix::<f64, 6, 12>::from_fn(|r, c| self.frames.jacobians[FOOT0 + c / 3][(c % 3, r)]);
         let h_f = h.fixed_rows::<6>(0).into_owned();
         let status = self.qp.solve(&a_ff, &jt_f, &h_f, input.stance);
+        let t3 = Instant::now();
         let n_stance = input.stance.iter().filter(|s| **s).count();
         let (forces, fallback) = if status.is_solution() {
             self.last_solved = Some((input.stance, self.qp.forces));
@@ -584,6 +605,13 @@ impl Wbic {
         out.tasks = reports;
         out.num_tasks = input.tasks.len();
         out.mode = input.mode;
+        let ns = |a: Instant, b: Instant| (b - a).as_nanos().min(u32::MAX as u128) as u32;
+        out.times = PhaseTimes {
+            model: ns(t0, t1),
+            hierarchy: ns(t1, t2),
+            qp: ns(t2, t3),
+            torques: ns(t3, Instant::now()),
+        };
         Ok(&self.out)
     }
 
