@@ -20,6 +20,8 @@
 //! assert!(!cmd.enable);
 //! ```
 
+pub mod estimation;
+pub mod gait;
 pub mod wbic;
 
 use locoman_types::locoman::{joint_command_t, robot_state_t};

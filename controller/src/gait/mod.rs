@@ -1,0 +1,1 @@
+//! Gait scheduling, swing trajectories and footholds (being written).
