@@ -1,16 +1,65 @@
 #!/usr/bin/env bash
-# Runs the default MuJoCo scenario headless and writes its report.
-# The simulator exists; the controller that the default scenario needs does not yet: this
-# script sets up and builds what exists, then says so and exits with status 1.
+# Runs a MuJoCo scenario headless and writes its report:
+#   scripts/run-sim.sh                      the default scenario, lockstep (as fast as it computes)
+#   scripts/run-sim.sh --realtime           the same at wall-clock speed
+#   scripts/run-sim.sh --scenario FILE      another timed list of operator commands
+#   scripts/run-sim.sh --out DIR            where to write (default: target/run-sim/<date-time>)
+# Sets up and builds what is missing first. Writes DIR/run.lcmlog (every message of the run, in
+# the official LCM log format: lcm-logplayer and lcm-spy read it), DIR/summary.md and
+# DIR/summary.json (the metrics), and the plots DIR/*.png.
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
+
+pacing=--lockstep
+scenario=controller/scenarios/default.toml
+config=controller/config/sim.toml
+out=""
+while [ "$#" -gt 0 ]; do
+  case "$1" in
+    --realtime) pacing=--realtime ;;
+    --lockstep) pacing=--lockstep ;;
+    --scenario) scenario="$2"; shift ;;
+    --config) config="$2"; shift ;;
+    --out) out="$2"; shift ;;
+    -h|--help) sed -n '2,10p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    *) echo "run-sim: unknown argument $1 (try --help)" >&2; exit 2 ;;
+  esac
+  shift
+done
+[ -f "$scenario" ] || { echo "run-sim: no scenario file $scenario" >&2; exit 2; }
+[ -f "$config" ] || { echo "run-sim: no configuration file $config" >&2; exit 2; }
+
 scripts/setup.sh
-cargo build --release --workspace --quiet
-echo "run-sim: the default scenario (stand up, trot 1 m, turn 90°, stand) needs the whole-body"
-echo "         controller, which is not built yet. What exists today:"
-echo "           target/release/locoman-sim --help        the simulated robot (MuJoCo, lockstep or realtime)"
-echo "           target/release/locoman-sim --snapshot robot.png"
-echo "           scripts/test.sh                          every test, including stand-up and watchdog scenarios"
-echo "           scripts/spy.sh                           lcm-spy with the LocoMan types"
-exit 1
+echo "[run-sim] building (release)"
+cargo build --release --quiet -p locoman-sim -p locoman-controller
+
+out="${out:-target/run-sim/$(date +%Y%m%d-%H%M%S)}"
+mkdir -p "$out"
+# The scenario's last step plus two seconds to show where it ends.
+duration=$(awk -F= '/^[[:space:]]*at[[:space:]]*=/ { gsub(/[[:space:]]/, "", $2); t = $2 } END { print t + 2 }' "$scenario")
+echo "[run-sim] scenario $scenario ($duration s simulated, ${pacing#--}); output in $out"
+
+export RUN_OUT="$out" RUN_PACING="$pacing" RUN_SCENARIO="$scenario" RUN_CONFIG="$config" RUN_DURATION="$duration"
+start=$(date +%s%N)
+scripts/netns.sh bash -c '
+  set -euo pipefail
+  url="udpm://239.255.76.67:7667?ttl=0"
+  # The logger binary itself (the .venv/bin wrapper would not pass the stop signal on).
+  logger_bin=$(ls .venv/lib/python3*/site-packages/bin/lcm-logger | head -1)
+  "$logger_bin" --lcm-url="$url" --quiet --force "$RUN_OUT/run.lcmlog" &
+  logger=$!
+  target/release/locoman-controller --lcm-url "$url" --config "$RUN_CONFIG" --scenario "$RUN_SCENARIO" \
+    --progress 2> "$RUN_OUT/controller.log" &
+  controller=$!
+  sleep 0.5
+  target/release/locoman-sim "$RUN_PACING" --duration "$RUN_DURATION" --lcm-url "$url" \
+    2> "$RUN_OUT/sim.log"
+  kill -TERM "$controller" 2>/dev/null || true
+  kill -INT "$logger" 2>/dev/null || true
+  wait "$controller" "$logger" 2>/dev/null || true
+'
+wall_ms=$(( ($(date +%s%N) - start) / 1000000 ))
+echo "[run-sim] simulated $duration s in $((wall_ms / 1000)).$(printf %03d $((wall_ms % 1000))) s of wall time"
+target/release/locoman-report "$out/run.lcmlog" --out "$out" --title "$(basename "$scenario" .toml)"
+echo "[run-sim] done: $out (summary.md, *.png, run.lcmlog)"

@@ -14,7 +14,7 @@ cd "$root"
 say() { printf '[setup] %s\n' "$*"; }
 
 # --- system packages --------------------------------------------------------------------------
-apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv libegl1 libgl1-mesa-dri)
+apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv libegl1 libgl1-mesa-dri fonts-dejavu-core)
 command -v javac >/dev/null 2>&1 || apt_packages+=(default-jdk-headless)
 command -v cc >/dev/null 2>&1 || apt_packages+=(build-essential)
 

@@ -20,9 +20,17 @@
 //! assert!(!cmd.enable);
 //! ```
 
+pub mod config;
+pub mod controller;
 pub mod estimation;
+pub mod fsm;
 pub mod gait;
+pub mod kinematics;
+pub mod scenario;
 pub mod wbic;
+
+pub use config::ControllerConfig;
+pub use controller::{Controller, Outputs};
 
 use locoman_types::locoman::{joint_command_t, robot_state_t};
 

@@ -602,3 +602,30 @@ fn the_public_relaxation_weights_hold_the_robot_short_by_the_predicted_fraction(
         "shortfall {shortfall:e}, predicted {predicted:e}"
     );
 }
+
+#[test]
+fn orientation_error_is_finite_and_zero_when_on_target() {
+    // A regression: the trace of R·Rᵀ can exceed 3 by rounding, and an arc-cosine of it is NaN.
+    let mut rng = StdRng::seed_from_u64(21);
+    for _ in 0..20_000 {
+        let r = Rotation3::from_euler_angles(
+            rng.random_range(-3.1..3.1),
+            rng.random_range(-1.5..1.5),
+            rng.random_range(-3.1..3.1),
+        );
+        let e = orientation_error(r.matrix(), r.matrix());
+        assert!(e.iter().all(|x| x.is_finite()) && e.amax() < 1e-12, "{e}");
+    }
+    // Near a half turn the error keeps its size.
+    let half = Rotation3::from_scaled_axis(Vector3::new(0.0, 0.0, std::f64::consts::PI - 1e-9));
+    let e = orientation_error(half.matrix(), &Matrix3::identity());
+    assert!((e.norm() - std::f64::consts::PI).abs() < 1e-6, "{e}");
+    for angle in [1e-8, 0.3, 2.0, 3.0, 3.1] {
+        let r = Rotation3::from_scaled_axis(Vector3::new(0.6, -0.8, 0.0) * angle);
+        let e = rotation_log(r.matrix());
+        assert!(
+            (e - Vector3::new(0.6, -0.8, 0.0) * angle).amax() < 1e-9,
+            "{angle}: {e}"
+        );
+    }
+}

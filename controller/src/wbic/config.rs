@@ -363,20 +363,10 @@ impl WbicConfig {
     /// Parses `text` (the TOML format of the module docs) over the defaults and validates the
     /// result. `source_name` (usually the file name) prefixes every error.
     pub fn from_toml_str(text: &str, source_name: &str) -> Result<WbicConfig, ConfigError> {
-        let file: FileConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let cfg: WbicConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
             source_name: source_name.to_owned(),
             message: e.to_string().trim_end().to_owned(),
         })?;
-        let mut cfg = WbicConfig {
-            qp: file.qp,
-            hierarchy: file.hierarchy,
-            ..WbicConfig::default()
-        };
-        for (mode, patch) in file.modes.into_array() {
-            if let Some(patch) = patch {
-                patch.apply(cfg.mode_mut(mode));
-            }
-        }
         cfg.validate(source_name)?;
         Ok(cfg)
     }
@@ -650,6 +640,26 @@ fn fmt_f64(x: f64) -> String {
 fn fmt_array(values: &[f64]) -> String {
     let items: Vec<String> = values.iter().map(|&v| fmt_f64(v)).collect();
     format!("[{}]", items.join(", "))
+}
+
+/// Deserializing gives the defaults overlaid with what the text sets (each mode's table over
+/// that mode's defaults); it does not validate: call [`WbicConfig::validate`] (as
+/// [`WbicConfig::from_toml_str`] does). This lets the WBIC's tables sit inside a larger file.
+impl<'de> Deserialize<'de> for WbicConfig {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let file = FileConfig::deserialize(d)?;
+        let mut cfg = WbicConfig {
+            qp: file.qp,
+            hierarchy: file.hierarchy,
+            ..WbicConfig::default()
+        };
+        for (mode, patch) in file.modes.into_array() {
+            if let Some(patch) = patch {
+                patch.apply(cfg.mode_mut(mode));
+            }
+        }
+        Ok(cfg)
+    }
 }
 
 /// The file as written: what it leaves out is filled in by `WbicConfig::from_toml_str`.

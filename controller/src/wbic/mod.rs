@@ -68,7 +68,7 @@ pub use linalg::{
     dyn_pinv12, dyn_pinv3, pinv12, pinv3, MassFactor, MatN, PinvTolerance, CONTACT_ROWS, NV,
 };
 pub use qp::{ContactQp, QpStatus};
-pub use tasks::{orientation_error, Arm, Leg, Task, TaskKind, TaskTarget};
+pub use tasks::{orientation_error, rotation_log, Arm, Leg, Task, TaskKind, TaskTarget};
 
 use locoman_description::Description;
 use locoman_model::{Data, Model, TaskFrames};
@@ -677,7 +677,7 @@ impl Wbic {
 }
 
 fn rotation_vector(R: &Matrix3<f64>) -> Vector3<f64> {
-    nalgebra::Rotation3::from_matrix_unchecked(*R).scaled_axis()
+    tasks::rotation_log(R)
 }
 
 fn nominal_stand(height: f64) -> [f64; NV + 1] {

@@ -183,5 +183,36 @@ pub struct Task {
 
 /// The orientation error `log(R̄ Rᵀ)` (world frame).
 pub fn orientation_error(desired: &Matrix3<f64>, actual: &Matrix3<f64>) -> Vector3<f64> {
-    Rotation3::from_matrix_unchecked(desired * actual.transpose()).scaled_axis()
+    rotation_log(&(desired * actual.transpose()))
+}
+
+/// The rotation vector (axis × angle, angle in [0, π]) of a rotation matrix. Robust where it
+/// matters for tracking: at and near the identity the trace of a product of rotations can
+/// exceed 3 by rounding, which an arc-cosine turns into NaN; here the angle comes from
+/// `atan2(sin, cos)` of the skew and symmetric parts. Near π, where the skew part vanishes, the
+/// quaternion route takes over.
+pub fn rotation_log(m: &Matrix3<f64>) -> Vector3<f64> {
+    let v = Vector3::new(
+        m[(2, 1)] - m[(1, 2)],
+        m[(0, 2)] - m[(2, 0)],
+        m[(1, 0)] - m[(0, 1)],
+    ) * 0.5;
+    let c = ((m.trace() - 1.0) * 0.5).clamp(-1.0, 1.0);
+    let s = v.norm();
+    if c > -0.99 {
+        if s < 1e-300 {
+            return Vector3::zeros();
+        }
+        v * (s.atan2(c) / s)
+    } else {
+        let q =
+            nalgebra::UnitQuaternion::from_rotation_matrix(&Rotation3::from_matrix_unchecked(*m));
+        let (w, xyz) = (q.w, q.imag());
+        let n = xyz.norm();
+        if n < 1e-300 {
+            Vector3::zeros()
+        } else {
+            xyz * (2.0 * n.atan2(w.abs()) / n) * w.signum()
+        }
+    }
 }

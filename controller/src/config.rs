@@ -1,0 +1,361 @@
+//! The controller's configuration file: one TOML file with a table per part.
+//!
+//! ```toml
+//! [fsm]          # state machine, stand-up, safety checks        (FsmConfig)
+//! [operator]     # limits on operator input                       (OperatorConfig)
+//! [command]      # velocity command limits and ramps              (gait::CommandConfig)
+//! [gait]         # trot timing, swing height, footholds           (gait::GaitConfig)
+//! [estimation]   # Kalman filter, kinematic estimator, contact    (estimation::EstimatorConfig)
+//! [wbic.qp] [wbic.hierarchy] [wbic.modes.<mode>]   # whole-body controller (wbic::WbicConfig)
+//! ```
+//!
+//! Every table and key is optional (defaults below and in each part's docs); unknown keys are
+//! errors; every value is range-checked on load, and errors name the file, the key and the
+//! allowed range. `controller/config/sim.toml` is the configuration of the simulated runs.
+
+use std::path::Path;
+
+use serde::Deserialize;
+
+use crate::estimation::EstimatorConfig;
+use crate::gait::{CommandConfig, GaitConfig};
+use crate::wbic::{ConfigError, WbicConfig};
+
+/// The whole file.
+#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ControllerConfig {
+    pub fsm: FsmConfig,
+    pub operator: OperatorConfig,
+    pub command: CommandConfig,
+    pub gait: GaitConfig,
+    pub estimation: EstimatorConfig,
+    pub wbic: WbicConfig,
+}
+
+/// The state machine: stand-up, transitions and safety checks.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FsmConfig {
+    /// Duration of the joint-space stand-up from any pose to the stand pose, s. Default 1.5.
+    pub stand_up_duration: f64,
+    /// Time the stand pose is held under joint PD before the WBIC takes over, s. Default 0.5.
+    pub stand_up_settle: f64,
+    /// Leg PD gains of the stand-up (hip, thigh, calf), N·m/rad and N·m·s/rad.
+    /// Default kp [100, 100, 100], kd [2, 2, 2].
+    pub stand_up_kp: [f64; 3],
+    pub stand_up_kd: [f64; 3],
+    /// Leg joint angles of the stand pose (hip, thigh, calf), rad. Default (0, 0.9, −1.8), the
+    /// Go1 stand pose (DESIGN §5).
+    pub stand_pose: [f64; 3],
+    /// Time over which a new controller (the WBIC after the stand-up) blends in from the
+    /// previous command, s: the torque step at a switch is at most the difference of the two
+    /// commands times dt/blend_time. Default 0.25.
+    pub blend_time: f64,
+    /// Time over which stance moves the torso to its target, s. Default 1.0.
+    pub stance_move_time: f64,
+    /// Trunk height in stance and locomotion, m. Default 0.28 (DESIGN §6).
+    pub nominal_height: f64,
+    /// Safety: the largest roll or pitch before the controller gives up and damps, rad.
+    /// Default 0.7 (40°).
+    pub max_tilt: f64,
+    /// Safety: consecutive ticks whose QP gave no forces before damping. Default 40 (0.1 s).
+    pub max_qp_failures: u32,
+    /// Safety: a stance foot further than this from below its hip (trunk frame, horizontal)
+    /// ends locomotion (back to stance), m. Default 0.3.
+    pub max_foot_offset: f64,
+    /// Ticks after an ARM during which the robot side may still report PASSIVE. Default 20.
+    pub arm_grace_ticks: u32,
+}
+
+impl Default for FsmConfig {
+    fn default() -> FsmConfig {
+        FsmConfig {
+            stand_up_duration: 1.5,
+            stand_up_settle: 0.5,
+            stand_up_kp: [100.0; 3],
+            stand_up_kd: [2.0; 3],
+            stand_pose: [0.0, 0.9, -1.8],
+            blend_time: 0.25,
+            stance_move_time: 1.0,
+            nominal_height: 0.28,
+            max_tilt: 0.7,
+            max_qp_failures: 40,
+            max_foot_offset: 0.3,
+            arm_grace_ticks: 20,
+        }
+    }
+}
+
+/// Limits on what the operator may ask (DESIGN §6, real robot). Requests beyond them are
+/// refused, not clipped, and the refusal is reported on LOCOMAN_STATUS.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct OperatorConfig {
+    /// Largest |torso offset| from the nominal stance pose: x, y, z (m), roll, pitch, yaw (rad).
+    /// Default [0.06, 0.06, 0.2, 0.3, 0.3, 0.4].
+    pub max_torso_offset: [f64; 6],
+    /// Largest |velocity request| accepted (vx, vy m/s, yaw rate rad/s); the command ramps and
+    /// clips further to `[command]`. Default [1.0, 1.0, 1.5].
+    pub max_velocity_request: [f64; 3],
+}
+
+impl Default for OperatorConfig {
+    fn default() -> OperatorConfig {
+        OperatorConfig {
+            max_torso_offset: [0.06, 0.06, 0.2, 0.3, 0.3, 0.4],
+            max_velocity_request: [1.0, 1.0, 1.5],
+        }
+    }
+}
+
+fn out_of_range(source: &str, key: String, value: f64, range: &'static str) -> ConfigError {
+    ConfigError::OutOfRange {
+        source_name: source.to_owned(),
+        key,
+        value,
+        range,
+    }
+}
+
+fn check(
+    source: &str,
+    key: &str,
+    value: f64,
+    lo: f64,
+    hi: f64,
+    range: &'static str,
+) -> Result<(), ConfigError> {
+    if value.is_finite() && (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(out_of_range(source, key.to_owned(), value, range))
+    }
+}
+
+fn check_each(
+    source: &str,
+    key: &str,
+    values: &[f64],
+    lo: f64,
+    hi: f64,
+    range: &'static str,
+) -> Result<(), ConfigError> {
+    for (i, &v) in values.iter().enumerate() {
+        check(source, &format!("{key}[{i}]"), v, lo, hi, range)?;
+    }
+    Ok(())
+}
+
+impl FsmConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check(
+            s,
+            "fsm.stand_up_duration",
+            self.stand_up_duration,
+            0.2,
+            10.0,
+            "0.2 ..= 10",
+        )?;
+        check(
+            s,
+            "fsm.stand_up_settle",
+            self.stand_up_settle,
+            0.0,
+            5.0,
+            "0 ..= 5",
+        )?;
+        check_each(
+            s,
+            "fsm.stand_up_kp",
+            &self.stand_up_kp,
+            0.0,
+            500.0,
+            "0 ..= 500",
+        )?;
+        check_each(
+            s,
+            "fsm.stand_up_kd",
+            &self.stand_up_kd,
+            0.0,
+            20.0,
+            "0 ..= 20",
+        )?;
+        check(
+            s,
+            "fsm.stand_pose[0]",
+            self.stand_pose[0],
+            -0.8,
+            0.8,
+            "-0.8 ..= 0.8",
+        )?;
+        check(
+            s,
+            "fsm.stand_pose[1]",
+            self.stand_pose[1],
+            -0.6,
+            4.4,
+            "-0.6 ..= 4.4",
+        )?;
+        check(
+            s,
+            "fsm.stand_pose[2]",
+            self.stand_pose[2],
+            -2.8,
+            -0.9,
+            "-2.8 ..= -0.9",
+        )?;
+        check(s, "fsm.blend_time", self.blend_time, 0.0, 2.0, "0 ..= 2")?;
+        check(
+            s,
+            "fsm.stance_move_time",
+            self.stance_move_time,
+            0.05,
+            10.0,
+            "0.05 ..= 10",
+        )?;
+        check(
+            s,
+            "fsm.nominal_height",
+            self.nominal_height,
+            0.15,
+            0.38,
+            "0.15 ..= 0.38",
+        )?;
+        check(s, "fsm.max_tilt", self.max_tilt, 0.1, 1.5, "0.1 ..= 1.5")?;
+        check(
+            s,
+            "fsm.max_qp_failures",
+            f64::from(self.max_qp_failures),
+            1.0,
+            4000.0,
+            "1 ..= 4000",
+        )?;
+        check(
+            s,
+            "fsm.max_foot_offset",
+            self.max_foot_offset,
+            0.05,
+            1.0,
+            "0.05 ..= 1",
+        )?;
+        check(
+            s,
+            "fsm.arm_grace_ticks",
+            f64::from(self.arm_grace_ticks),
+            1.0,
+            400.0,
+            "1 ..= 400",
+        )
+    }
+}
+
+impl OperatorConfig {
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        check_each(
+            s,
+            "operator.max_torso_offset",
+            &self.max_torso_offset,
+            0.0,
+            0.5,
+            "0 ..= 0.5",
+        )?;
+        check_each(
+            s,
+            "operator.max_velocity_request",
+            &self.max_velocity_request,
+            0.0,
+            5.0,
+            "0 ..= 5",
+        )
+    }
+}
+
+impl ControllerConfig {
+    /// Parses and validates a whole configuration text; `source_name` names it in errors.
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<ControllerConfig, ConfigError> {
+        let cfg: ControllerConfig = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            source_name: source_name.to_owned(),
+            message: e.to_string().trim_end().to_owned(),
+        })?;
+        cfg.validate(source_name)?;
+        Ok(cfg)
+    }
+
+    /// Reads, parses and validates a file.
+    pub fn load(path: &Path) -> Result<ControllerConfig, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Io {
+            path: path.to_owned(),
+            source,
+        })?;
+        ControllerConfig::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Checks every part; WBIC keys are reported with their `wbic.` prefix.
+    pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
+        self.fsm.validate(s)?;
+        self.operator.validate(s)?;
+        self.command.validate(s)?;
+        self.gait.validate(s)?;
+        self.estimation.validate(s)?;
+        self.wbic.validate(s).map_err(|e| match e {
+            ConfigError::OutOfRange {
+                source_name,
+                key,
+                value,
+                range,
+            } => ConfigError::OutOfRange {
+                source_name,
+                key: format!("wbic.{key}"),
+                value,
+                range,
+            },
+            other => other,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_validate_and_an_empty_file_gives_them() {
+        let cfg = ControllerConfig::from_toml_str("", "empty").unwrap();
+        assert_eq!(cfg, ControllerConfig::default());
+    }
+
+    #[test]
+    fn the_shipped_simulation_config_loads() {
+        let text = include_str!("../config/sim.toml");
+        let cfg = ControllerConfig::from_toml_str(text, "sim.toml").unwrap();
+        assert!(
+            cfg.command.max_velocity[0] >= 0.3,
+            "the default scenario trots at 0.3 m/s"
+        );
+    }
+
+    #[test]
+    fn errors_name_the_key_of_each_part() {
+        for (text, key) in [
+            ("[fsm]\nmax_tilt = 3.0", "fsm.max_tilt"),
+            (
+                "[operator]\nmax_torso_offset = [0, 0, 0, 0, 0, 9]",
+                "operator.max_torso_offset[5]",
+            ),
+            (
+                "[wbic.qp]\nfriction_coefficient = -1",
+                "wbic.qp.friction_coefficient",
+            ),
+        ] {
+            match ControllerConfig::from_toml_str(text, "t.toml") {
+                Err(ConfigError::OutOfRange { key: k, .. }) => assert_eq!(k, key),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+        let err = ControllerConfig::from_toml_str("[fsm]\nmax_tlit = 0.5", "t.toml").unwrap_err();
+        assert!(err.to_string().contains("max_tlit"), "{err}");
+        let err = ControllerConfig::from_toml_str("[wbic.modes.trotting]", "t.toml").unwrap_err();
+        assert!(err.to_string().contains("trotting"), "{err}");
+    }
+}

@@ -1,0 +1,261 @@
+//! Timed operator scripts: a TOML list of user commands, each sent when the robot's clock
+//! reaches its time. Used by `locoman-controller --scenario` (in-process, so lockstep runs are
+//! deterministic) and by `locoman-teleop --scenario` (published on LOCOMAN_USER).
+//!
+//! ```toml
+//! # Stand up, trot forward, turn, stand still.
+//! [[step]]
+//! at = 0.0              # s after the first robot state
+//! mode = "stance"       # passive | stance | locomotion | none (default: none = keep)
+//!
+//! [[step]]
+//! at = 4.0
+//! mode = "locomotion"
+//! velocity = [0.3, 0.0, 0.0]     # vx, vy m/s (yaw-aligned body frame), yaw rate rad/s
+//!
+//! [[step]]
+//! at = 8.0
+//! velocity = [0.0, 0.0, 0.3]
+//! torso_offset = [0, 0, 0, 0, 0, 0]   # x, y, z m, roll, pitch, yaw rad (default zeros)
+//! ```
+//!
+//! A step's `velocity` and `torso_offset` stay in force until a later step changes them.
+
+use std::path::Path;
+
+use locoman_types::locoman::user_command_t;
+use serde::Deserialize;
+
+/// Errors of loading a scenario.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{source_name}: {message}")]
+    Parse {
+        source_name: String,
+        message: String,
+    },
+    #[error("{source_name}: step {index}: {message}")]
+    Step {
+        source_name: String,
+        index: usize,
+        message: String,
+    },
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct File {
+    #[serde(default)]
+    title: Option<String>,
+    step: Vec<StepText>,
+}
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StepText {
+    at: f64,
+    #[serde(default)]
+    mode: Option<String>,
+    #[serde(default)]
+    velocity: Option<[f64; 3]>,
+    #[serde(default)]
+    torso_offset: Option<[f64; 6]>,
+}
+
+/// One timed command.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    /// Seconds after the first robot state.
+    pub at: f64,
+    /// The complete message to send (velocity and offsets carried over from earlier steps).
+    pub command: user_command_t,
+}
+
+/// A loaded scenario and where its replay stands.
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    pub title: String,
+    pub steps: Vec<Step>,
+    next: usize,
+    start_utime: Option<i64>,
+    seq: i64,
+}
+
+fn mode_code(name: &str) -> Option<i8> {
+    Some(match name {
+        "none" => user_command_t::MODE_NONE,
+        "passive" => user_command_t::MODE_PASSIVE,
+        "stance" => user_command_t::MODE_STANCE,
+        "locomotion" => user_command_t::MODE_LOCOMOTION,
+        "single_foot_manipulation" => user_command_t::MODE_SINGLE_FOOT_MANIPULATION,
+        "single_gripper_manipulation" => user_command_t::MODE_SINGLE_GRIPPER_MANIPULATION,
+        "bimanual_manipulation" => user_command_t::MODE_BIMANUAL_MANIPULATION,
+        "loco_manipulation" => user_command_t::MODE_LOCO_MANIPULATION,
+        _ => return None,
+    })
+}
+
+impl Scenario {
+    /// Parses a scenario; `source_name` names it in errors.
+    pub fn from_toml_str(text: &str, source_name: &str) -> Result<Scenario, ScenarioError> {
+        let file: File = toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            source_name: source_name.to_owned(),
+            message: e.to_string().trim_end().to_owned(),
+        })?;
+        let err = |index: usize, message: String| ScenarioError::Step {
+            source_name: source_name.to_owned(),
+            index,
+            message,
+        };
+        let mut steps = Vec::with_capacity(file.step.len());
+        let mut velocity = [0.0; 3];
+        let mut offset = [0.0; 6];
+        let mut last_at = f64::NEG_INFINITY;
+        for (i, s) in file.step.iter().enumerate() {
+            if !s.at.is_finite() || s.at < 0.0 {
+                return Err(err(i, format!("`at` = {} must be a time ≥ 0 s", s.at)));
+            }
+            if s.at < last_at {
+                return Err(err(
+                    i,
+                    format!("`at` = {} is before the previous step", s.at),
+                ));
+            }
+            last_at = s.at;
+            let mode = match &s.mode {
+                None => user_command_t::MODE_NONE,
+                Some(m) => mode_code(m).ok_or_else(|| {
+                    err(
+                        i,
+                        format!(
+                            "unknown mode {m:?} (passive, stance, locomotion, \
+                             single_foot_manipulation, single_gripper_manipulation, \
+                             bimanual_manipulation, loco_manipulation, none)"
+                        ),
+                    )
+                })?,
+            };
+            if let Some(v) = s.velocity {
+                velocity = v;
+            }
+            if let Some(o) = s.torso_offset {
+                offset = o;
+            }
+            steps.push(Step {
+                at: s.at,
+                command: user_command_t {
+                    mode_request: mode,
+                    velocity,
+                    torso_offset: offset,
+                    ..Default::default()
+                },
+            });
+        }
+        Ok(Scenario {
+            title: file.title.unwrap_or_else(|| source_name.to_owned()),
+            steps,
+            next: 0,
+            start_utime: None,
+            seq: 0,
+        })
+    }
+
+    /// Reads and parses a file.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Scenario::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Time of the last step, s.
+    pub fn duration(&self) -> f64 {
+        self.steps.last().map_or(0.0, |s| s.at)
+    }
+
+    /// The next command due at robot time `utime` (µs), if any; call repeatedly until None.
+    /// The first call fixes the scenario's time zero. The command carries `utime` and a seq.
+    pub fn due(&mut self, utime: i64) -> Option<user_command_t> {
+        let t0 = *self.start_utime.get_or_insert(utime);
+        let step = self.steps.get(self.next)?;
+        if (utime - t0) as f64 * 1e-6 + 1e-9 < step.at {
+            return None;
+        }
+        self.next += 1;
+        self.seq += 1;
+        let mut cmd = step.command.clone();
+        cmd.utime = utime;
+        cmd.seq = self.seq;
+        Some(cmd)
+    }
+
+    /// Whether every step has been sent.
+    pub fn finished(&self) -> bool {
+        self.next >= self.steps.len()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn steps_fire_at_their_times_and_carry_values_over() {
+        let text = "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 1.5\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0]\n[[step]]\nat = 2\nmode = \"none\"\n";
+        let mut s = Scenario::from_toml_str(text, "t").unwrap();
+        let t0 = 5_000_000;
+        let first = s.due(t0).unwrap();
+        assert_eq!(first.mode_request, user_command_t::MODE_STANCE);
+        assert!(s.due(t0).is_none());
+        assert!(s.due(t0 + 1_497_500).is_none());
+        let second = s.due(t0 + 1_500_000).unwrap();
+        assert_eq!(second.velocity, [0.3, 0.0, 0.0]);
+        let third = s.due(t0 + 2_000_000).unwrap();
+        assert_eq!(
+            (third.mode_request, third.velocity[0]),
+            (user_command_t::MODE_NONE, 0.3)
+        );
+        assert_eq!((third.seq, s.finished()), (3, true));
+    }
+
+    #[test]
+    fn bad_scenarios_are_refused_with_the_step_and_reason() {
+        for (text, needle) in [
+            ("[[step]]\nat = 0\nmode = \"trot\"", "unknown mode \"trot\""),
+            (
+                "[[step]]\nat = 2\n[[step]]\nat = 1",
+                "before the previous step",
+            ),
+            ("[[step]]\nat = -1", "≥ 0"),
+            ("[[step]]\nat = 0\nspeed = 1", "speed"),
+        ] {
+            let e = Scenario::from_toml_str(text, "bad.toml")
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(needle) && e.contains("bad.toml"), "{e}");
+        }
+    }
+
+    #[test]
+    fn the_shipped_scenarios_parse() {
+        for (name, text) in [
+            ("default", include_str!("../scenarios/default.toml")),
+            ("trot", include_str!("../scenarios/trot.toml")),
+            ("turn", include_str!("../scenarios/turn.toml")),
+            (
+                "trot-in-place",
+                include_str!("../scenarios/trot-in-place.toml"),
+            ),
+        ] {
+            let s = Scenario::from_toml_str(text, name).unwrap();
+            assert!(s.duration() > 5.0, "{name}");
+        }
+    }
+}

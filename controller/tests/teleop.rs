@@ -1,0 +1,602 @@
+//! Runs the built `locoman-teleop`: scenario replay against a robot clock published here, the
+//! keyboard mode driven through a pseudo-terminal, and the command line. The LCM tests run in
+//! private network namespaces (`lcm::netns`) on their own port, so they never touch a real
+//! network or a running stack.
+
+use std::fs::File;
+use std::io::{Read, Write};
+use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::sync::mpsc;
+use std::thread::{self, JoinHandle};
+use std::time::{Duration, Instant};
+
+use lcm::Lcm;
+use locoman_types::channels;
+use locoman_types::locoman::{robot_state_t, user_command_t};
+
+const URL: &str = "udpm://239.255.76.67:7761?ttl=0";
+const BIN: &str = env!("CARGO_BIN_EXE_locoman-teleop");
+const WAIT: Duration = Duration::from_secs(10);
+
+/// Collects a pipe's whole output on a thread, so the child never blocks on it.
+fn drain(mut pipe: impl Read + Send + 'static) -> JoinHandle<String> {
+    thread::spawn(move || {
+        let mut s = String::new();
+        let _ = pipe.read_to_string(&mut s);
+        s
+    })
+}
+
+/// Every user_command_t on LOCOMAN_USER, in arrival order.
+fn subscribe_users(lcm: &Lcm) -> mpsc::Receiver<user_command_t> {
+    let (tx, rx) = mpsc::channel();
+    lcm.subscribe::<user_command_t, _>(channels::USER, move |m, _| {
+        let _ = tx.send(m.clone());
+    })
+    .unwrap();
+    rx
+}
+
+/// Dispatches everything waiting and moves the received commands into `log`.
+fn collect(lcm: &Lcm, rx: &mpsc::Receiver<user_command_t>, log: &mut Vec<user_command_t>) {
+    while lcm.handle_timeout(Duration::ZERO).unwrap() {}
+    log.extend(rx.try_iter());
+}
+
+fn kill_on_timeout(child: &mut Child, what: &str) -> ! {
+    let _ = child.kill();
+    let _ = child.wait();
+    panic!("{what}");
+}
+
+// ------------------------------------------------------------------------------------------
+// Scenario mode
+
+const SCENARIO: &str = r#"
+title = "teleop integration test"
+
+[[step]]
+at = 0.0
+mode = "stance"
+
+[[step]]
+at = 0.5
+mode = "locomotion"
+velocity = [0.1, 0.0, 0.2]
+
+[[step]]
+at = 1.25
+torso_offset = [0.01, 0.0, -0.02, 0.0, 0.05, 0.0]
+
+# Two steps due on the same state go out in order.
+[[step]]
+at = 2.0
+velocity = [0.0, 0.0, 0.0]
+
+[[step]]
+at = 2.0
+mode = "passive"
+"#;
+
+#[test]
+fn scenario_commands_go_out_at_their_robot_times() {
+    if !lcm::netns::enter_or_reexec("scenario_commands_go_out_at_their_robot_times") {
+        return;
+    }
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("teleop-scenario-{}.toml", std::process::id()));
+    std::fs::write(&path, SCENARIO).unwrap();
+
+    let lcm = Lcm::new(Some(URL)).unwrap();
+    let users = subscribe_users(&lcm);
+    let mut child = Command::new(BIN)
+        .arg("--lcm-url")
+        .arg(URL)
+        .arg("--scenario")
+        .arg(&path)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = drain(child.stdout.take().unwrap());
+    let stderr = drain(child.stderr.take().unwrap());
+
+    // The robot clock starts far from zero and runs at 5 ms per state, about 5x faster than
+    // real time: the runner must follow the robot's clock, not its own. Every step time is a
+    // multiple of 5 ms, so each command must carry exactly the state time it is due at.
+    const UTIME0: i64 = 123_000_000;
+    const DT: i64 = 5_000;
+    let mut got = Vec::new();
+    let mut state = robot_state_t::default();
+    let mut k = 0i64;
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if k * DT > 30_000_000 {
+            kill_on_timeout(
+                &mut child,
+                &format!("locoman-teleop did not exit within 30 s of robot time; received {got:?}"),
+            );
+        }
+        state.seq = k + 1;
+        state.utime = UTIME0 + k * DT;
+        lcm.publish_message(channels::STATE, &state).unwrap();
+        k += 1;
+        thread::sleep(Duration::from_millis(1));
+        collect(&lcm, &users, &mut got);
+    };
+    let settle = Instant::now() + Duration::from_millis(300);
+    while Instant::now() < settle {
+        lcm.handle_timeout(Duration::from_millis(20)).unwrap();
+        got.extend(users.try_iter());
+    }
+    let stdout = stdout.join().unwrap();
+    let stderr = stderr.join().unwrap();
+    assert!(
+        status.success(),
+        "{status}\nstdout:\n{stdout}\nstderr:\n{stderr}"
+    );
+
+    let none = user_command_t::MODE_NONE;
+    let offset = [0.01, 0.0, -0.02, 0.0, 0.05, 0.0];
+    let expected: [(i64, i8, [f64; 3], [f64; 6]); 5] = [
+        (0, user_command_t::MODE_STANCE, [0.0; 3], [0.0; 6]),
+        (
+            500_000,
+            user_command_t::MODE_LOCOMOTION,
+            [0.1, 0.0, 0.2],
+            [0.0; 6],
+        ),
+        (1_250_000, none, [0.1, 0.0, 0.2], offset),
+        (2_000_000, none, [0.0; 3], offset),
+        (2_000_000, user_command_t::MODE_PASSIVE, [0.0; 3], offset),
+    ];
+    assert_eq!(
+        got.len(),
+        expected.len(),
+        "received {got:#?}\nstdout:\n{stdout}"
+    );
+    let t0 = got[0].utime;
+    assert!(
+        t0 >= UTIME0 && (t0 - UTIME0) % DT == 0,
+        "the first command carries utime {t0}, not the time of a robot state"
+    );
+    for (i, (cmd, (at_us, mode, velocity, torso_offset))) in got.iter().zip(expected).enumerate() {
+        assert_eq!(cmd.seq, i as i64 + 1, "step {i}: {cmd:?}");
+        assert_eq!(
+            cmd.utime - t0,
+            at_us,
+            "step {i} went out at the wrong robot time: {cmd:?}"
+        );
+        assert_eq!(cmd.mode_request, mode, "step {i}: {cmd:?}");
+        assert_eq!(cmd.velocity, velocity, "step {i}: {cmd:?}");
+        assert_eq!(cmd.torso_offset, torso_offset, "step {i}: {cmd:?}");
+    }
+
+    // Each command is printed as it is sent, with its robot time.
+    let lines: Vec<&str> = stdout.lines().filter(|l| l.starts_with("t =")).collect();
+    assert_eq!(lines.len(), 5, "stdout:\n{stdout}");
+    assert!(
+        lines[1].contains("0.500 s") && lines[1].contains("locomotion"),
+        "{}",
+        lines[1]
+    );
+    assert!(
+        lines[2].contains("1.250 s") && lines[2].contains("seq   3"),
+        "{}",
+        lines[2]
+    );
+    assert!(
+        stdout.contains("scenario done: 5 commands sent"),
+        "stdout:\n{stdout}"
+    );
+    let _ = std::fs::remove_file(&path);
+}
+
+#[test]
+fn interrupted_scenario_sends_zero_velocity_and_fails() {
+    if !lcm::netns::enter_or_reexec("interrupted_scenario_sends_zero_velocity_and_fails") {
+        return;
+    }
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("teleop-interrupted-{}.toml", std::process::id()));
+    std::fs::write(
+        &path,
+        "[[step]]\nat = 0\nmode = \"locomotion\"\nvelocity = [0.2, 0, 0]\n\
+         torso_offset = [0, 0, 0.05, 0, 0, 0]\n[[step]]\nat = 100\nmode = \"stance\"\n",
+    )
+    .unwrap();
+    let lcm = Lcm::new(Some(URL)).unwrap();
+    let users = subscribe_users(&lcm);
+    let mut child = Command::new(BIN)
+        .args(["--lcm-url", URL, "--scenario"])
+        .arg(&path)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = drain(child.stdout.take().unwrap());
+    let stderr = drain(child.stderr.take().unwrap());
+    let mut got = Vec::new();
+    let mut state = robot_state_t::default();
+    let deadline = Instant::now() + WAIT;
+    let mut signalled = false;
+    let status = loop {
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            kill_on_timeout(
+                &mut child,
+                &format!("no exit after SIGTERM; received {got:?}"),
+            );
+        }
+        state.utime += 2_000;
+        lcm.publish_message(channels::STATE, &state).unwrap();
+        thread::sleep(Duration::from_millis(2));
+        collect(&lcm, &users, &mut got);
+        if !got.is_empty() && !signalled {
+            // SAFETY: signalling our own child.
+            assert_eq!(unsafe { libc::kill(child.id() as i32, libc::SIGTERM) }, 0);
+            signalled = true;
+        }
+    };
+    let settle = Instant::now() + Duration::from_millis(200);
+    while Instant::now() < settle {
+        collect(&lcm, &users, &mut got);
+        thread::sleep(Duration::from_millis(5));
+    }
+    let (_, stderr) = (stdout.join().unwrap(), stderr.join().unwrap());
+    assert!(
+        !status.success(),
+        "an interrupted scenario must not look complete"
+    );
+    assert!(
+        stderr.contains("interrupted by signal 15 after 1 of 2 steps"),
+        "{stderr}"
+    );
+    assert_eq!(got.len(), 2, "{got:?}");
+    let stop = &got[1];
+    assert_eq!(
+        (stop.seq, stop.mode_request),
+        (2, user_command_t::MODE_NONE)
+    );
+    assert_eq!(stop.velocity, [0.0; 3]);
+    assert_eq!(stop.torso_offset, [0.0, 0.0, 0.05, 0.0, 0.0, 0.0]);
+    let _ = std::fs::remove_file(&path);
+}
+
+// ------------------------------------------------------------------------------------------
+// Keyboard mode through a pseudo-terminal
+
+struct Pty {
+    master: File,
+    slave: OwnedFd,
+}
+
+fn open_pty() -> Pty {
+    // SAFETY: plain libc calls on fds this function owns; `name` is a NUL-terminated buffer.
+    unsafe {
+        let m = libc::posix_openpt(libc::O_RDWR | libc::O_NOCTTY);
+        assert!(m >= 0, "posix_openpt: {}", std::io::Error::last_os_error());
+        let master = File::from_raw_fd(m);
+        assert_eq!(libc::grantpt(m), 0, "grantpt");
+        assert_eq!(libc::unlockpt(m), 0, "unlockpt");
+        let mut name = [0 as libc::c_char; 128];
+        assert_eq!(
+            libc::ptsname_r(m, name.as_mut_ptr(), name.len()),
+            0,
+            "ptsname_r"
+        );
+        let s = libc::open(name.as_ptr(), libc::O_RDWR | libc::O_NOCTTY);
+        assert!(
+            s >= 0,
+            "open the pty slave: {}",
+            std::io::Error::last_os_error()
+        );
+        Pty {
+            master,
+            slave: OwnedFd::from_raw_fd(s),
+        }
+    }
+}
+
+fn termios_of(fd: &OwnedFd) -> libc::termios {
+    // SAFETY: tcgetattr fills the zeroed termios from a valid fd.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        assert_eq!(libc::tcgetattr(fd.as_raw_fd(), &mut t), 0, "tcgetattr");
+        t
+    }
+}
+
+fn is_raw(t: &libc::termios) -> bool {
+    t.c_lflag & (libc::ICANON | libc::ECHO | libc::ISIG) == 0
+}
+
+/// A `locoman-teleop` in keyboard mode on a fresh pty, once it has put the terminal raw.
+struct Keyboard {
+    child: Child,
+    pty: Pty,
+    before: libc::termios,
+    stdout: Option<JoinHandle<String>>,
+    stderr: Option<JoinHandle<String>>,
+    lcm: Lcm,
+    users: mpsc::Receiver<user_command_t>,
+    log: Vec<user_command_t>,
+}
+
+impl Keyboard {
+    fn start() -> Keyboard {
+        let pty = open_pty();
+        let before = termios_of(&pty.slave);
+        assert!(!is_raw(&before), "a fresh pty starts cooked");
+        let lcm = Lcm::new(Some(URL)).unwrap();
+        let users = subscribe_users(&lcm);
+        let mut child = Command::new(BIN)
+            .args(["--lcm-url", URL])
+            .stdin(Stdio::from(pty.slave.try_clone().unwrap()))
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let stdout = Some(drain(child.stdout.take().unwrap()));
+        let stderr = Some(drain(child.stderr.take().unwrap()));
+        let mut kb = Keyboard {
+            child,
+            pty,
+            before,
+            stdout,
+            stderr,
+            lcm,
+            users,
+            log: Vec::new(),
+        };
+        // Keys typed before raw mode would sit in the line buffer: wait for it.
+        let deadline = Instant::now() + WAIT;
+        while !is_raw(&termios_of(&kb.pty.slave)) {
+            if let Some(status) = kb.child.try_wait().unwrap() {
+                panic!("locoman-teleop exited early ({status}): {}", kb.output().1);
+            }
+            if Instant::now() > deadline {
+                kill_on_timeout(&mut kb.child, "locoman-teleop never put the terminal raw");
+            }
+            thread::sleep(Duration::from_millis(5));
+        }
+        kb
+    }
+
+    fn type_keys(&mut self, keys: &[u8]) {
+        self.pty.master.write_all(keys).unwrap();
+        self.pty.master.flush().unwrap();
+    }
+
+    /// Waits for a command received from now on that satisfies `pred`.
+    fn wait_for(&mut self, what: &str, pred: impl Fn(&user_command_t) -> bool) -> user_command_t {
+        let mut seen = self.log.len();
+        let deadline = Instant::now() + WAIT;
+        loop {
+            self.lcm.handle_timeout(Duration::from_millis(10)).unwrap();
+            self.log.extend(self.users.try_iter());
+            if let Some(m) = self.log[seen..].iter().find(|m| pred(m)) {
+                return m.clone();
+            }
+            seen = self.log.len();
+            if Instant::now() > deadline {
+                let last = self.log.last().cloned();
+                kill_on_timeout(
+                    &mut self.child,
+                    &format!("no command with {what} within {WAIT:?}; last received {last:?}"),
+                );
+            }
+        }
+    }
+
+    fn wait_exit(&mut self) -> ExitStatus {
+        let deadline = Instant::now() + WAIT;
+        loop {
+            self.lcm.handle_timeout(Duration::from_millis(10)).unwrap();
+            self.log.extend(self.users.try_iter());
+            if let Some(status) = self.child.try_wait().unwrap() {
+                let settle = Instant::now() + Duration::from_millis(200);
+                while Instant::now() < settle {
+                    collect(&self.lcm, &self.users, &mut self.log);
+                    thread::sleep(Duration::from_millis(5));
+                }
+                return status;
+            }
+            if Instant::now() > deadline {
+                kill_on_timeout(&mut self.child, "locoman-teleop did not quit");
+            }
+        }
+    }
+
+    fn output(&mut self) -> (String, String) {
+        (
+            self.stdout
+                .take()
+                .map(|h| h.join().unwrap())
+                .unwrap_or_default(),
+            self.stderr
+                .take()
+                .map(|h| h.join().unwrap())
+                .unwrap_or_default(),
+        )
+    }
+
+    /// The terminal is as it was before the tool started.
+    fn assert_terminal_restored(&self) {
+        let after = termios_of(&self.pty.slave);
+        assert!(!is_raw(&after), "the terminal was left raw");
+        assert_eq!(
+            (after.c_lflag, after.c_iflag, after.c_oflag, after.c_cc),
+            (
+                self.before.c_lflag,
+                self.before.c_iflag,
+                self.before.c_oflag,
+                self.before.c_cc
+            ),
+            "terminal settings differ from before the tool ran"
+        );
+    }
+
+    /// Every message the tool sent, in order: seq rises by one each time.
+    fn assert_seq_contiguous(&self) {
+        for w in self.log.windows(2) {
+            assert_eq!(
+                w[1].seq,
+                w[0].seq + 1,
+                "seq gap: {:?} then {:?}",
+                w[0],
+                w[1]
+            );
+        }
+    }
+}
+
+#[test]
+fn keyboard_keys_become_commands_and_quit_restores_the_terminal() {
+    if !lcm::netns::enter_or_reexec("keyboard_keys_become_commands_and_quit_restores_the_terminal")
+    {
+        return;
+    }
+    let mut kb = Keyboard::start();
+    let first = kb.wait_for("anything", |_| true);
+    assert_eq!(
+        (first.mode_request, first.velocity, first.torso_offset),
+        (user_command_t::MODE_NONE, [0.0; 3], [0.0; 6])
+    );
+
+    // A mode key goes out once, then the stream asks for no change again.
+    kb.type_keys(b"2");
+    let loco = kb.wait_for("mode locomotion", |m| {
+        m.mode_request == user_command_t::MODE_LOCOMOTION
+    });
+    let after = kb.wait_for("the next message", |m| m.seq == loco.seq + 1);
+    assert_eq!(after.mode_request, user_command_t::MODE_NONE);
+
+    // Velocity keys step and clip (0.2 m/s, 0.3 rad/s by default); arrow keys do nothing.
+    kb.type_keys(b"wwwwwwq\x1b[A\x1b[Dad");
+    let v = kb.wait_for("vx clipped to 0.2", |m| m.velocity == [0.2, 0.0, 0.1]);
+    assert_eq!(v.mode_request, user_command_t::MODE_NONE);
+    kb.type_keys(b"iuur");
+    kb.wait_for("torso offsets", |m| {
+        m.torso_offset == [0.01, 0.0, 0.02, 0.0, 0.05, 0.0]
+    });
+
+    // Quit: one last message with zero velocity, and the terminal is cooked again.
+    kb.type_keys(b"x");
+    let status = kb.wait_exit();
+    let (stdout, stderr) = kb.output();
+    assert!(status.success(), "{status}\nstderr:\n{stderr}");
+    let last = kb.log.last().unwrap();
+    assert_eq!(last.velocity, [0.0; 3], "{last:?}");
+    assert_eq!(last.torso_offset, [0.01, 0.0, 0.02, 0.0, 0.05, 0.0]);
+    kb.assert_terminal_restored();
+    kb.assert_seq_contiguous();
+    let modes = kb.log.iter().filter(|m| m.mode_request != 0).count();
+    assert_eq!(modes, 1, "one key press, one mode request");
+    // The screen says there is no controller yet, and how the tool ended.
+    assert!(
+        stdout.contains("no LOCOMAN_STATUS yet"),
+        "stdout:\n{stdout}"
+    );
+    assert!(stdout.contains("sent zero velocity"), "stdout:\n{stdout}");
+}
+
+#[test]
+fn sigterm_sends_zero_velocity_and_restores_the_terminal() {
+    if !lcm::netns::enter_or_reexec("sigterm_sends_zero_velocity_and_restores_the_terminal") {
+        return;
+    }
+    let mut kb = Keyboard::start();
+    kb.type_keys(b"wwe");
+    kb.wait_for("a velocity", |m| m.velocity == [0.1, 0.0, -0.1]);
+    // SAFETY: signalling our own child.
+    assert_eq!(
+        unsafe { libc::kill(kb.child.id() as i32, libc::SIGTERM) },
+        0
+    );
+    let status = kb.wait_exit();
+    let (_, stderr) = kb.output();
+    assert!(status.success(), "{status}\nstderr:\n{stderr}");
+    assert_eq!(kb.log.last().unwrap().velocity, [0.0; 3]);
+    kb.assert_terminal_restored();
+    kb.assert_seq_contiguous();
+}
+
+#[test]
+fn ctrl_c_and_esc_quit_like_x() {
+    if !lcm::netns::enter_or_reexec("ctrl_c_and_esc_quit_like_x") {
+        return;
+    }
+    for key in [&b"\x03"[..], b"\x1b"] {
+        let mut kb = Keyboard::start();
+        kb.type_keys(b"w");
+        kb.wait_for("vx", |m| m.velocity[0] == 0.05);
+        kb.type_keys(key);
+        let status = kb.wait_exit();
+        assert!(status.success(), "{key:?}: {status}");
+        assert_eq!(kb.log.last().unwrap().velocity, [0.0; 3], "{key:?}");
+        kb.assert_terminal_restored();
+    }
+}
+
+// ------------------------------------------------------------------------------------------
+// Command line (no LCM needed: each case fails or finishes before opening it)
+
+fn run(args: &[&str]) -> (ExitStatus, String, String) {
+    let out = Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::null())
+        .output()
+        .unwrap();
+    (
+        out.status,
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn help_works_and_bad_arguments_fail_with_a_message() {
+    for flag in ["--help", "-h"] {
+        let (status, stdout, _) = run(&[flag]);
+        assert!(status.success(), "{flag}: {status}");
+        for needle in [
+            "usage: locoman-teleop",
+            "--scenario FILE",
+            "--max-velocity VX,VY,WZ",
+            "--lcm-url URL",
+            "locoman-controller --scenario",
+            "w/s vx",
+            "Gamepad input is not available",
+        ] {
+            assert!(
+                stdout.contains(needle),
+                "{flag}: {needle:?} not in\n{stdout}"
+            );
+        }
+    }
+    let missing = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("no-such-scenario.toml");
+    let missing = missing.to_str().unwrap();
+    for (args, needle) in [
+        (&["--frobnicate"][..], "unknown argument \"--frobnicate\""),
+        (&["--max-velocity", "0.3"], "three positive numbers"),
+        (&["--lcm-url"], "--lcm-url needs a URL"),
+        (&["--scenario", missing], "no-such-scenario.toml"),
+        // Keyboard mode refuses to start without a terminal rather than misread stdin.
+        (&["--lcm-url", "memq://"], "stdin is not a terminal"),
+    ] {
+        let (status, _, stderr) = run(args);
+        assert!(!status.success(), "{args:?} should fail");
+        assert!(
+            stderr.contains(needle),
+            "{args:?}: {needle:?} not in\n{stderr}"
+        );
+    }
+}
