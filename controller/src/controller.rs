@@ -77,6 +77,8 @@ pub struct Controller {
     out: Outputs,
     stand_pose: [f64; 18],
     static_stance: StaticStance,
+    /// Per foot, how far its contact point has rolled since touch-down (world, m).
+    roll: [Vector3<f64>; 4],
 }
 
 /// Joint torques that hold a pose with the weight shared equally by the four feet, vertical:
@@ -184,6 +186,7 @@ impl Controller {
             out,
             stand_pose,
             static_stance: StaticStance::new(desc)?,
+            roll: [Vector3::zeros(); 4],
             cfg,
         })
     }
@@ -285,7 +288,24 @@ impl Controller {
             let (p, v) = self
                 .legs
                 .contact_points(&input.imu_quat, self.cfg.estimation.foot_radius);
-            input.foot_position = p;
+            // A foot sphere rolling over the ground carries its contact point along at
+            // ω_calf × r·ẑ (world): about r·Δθ ≈ 6 mm per trot stance, 4 % of the distance
+            // walked. Accumulating that since touch-down and taking it back out gives the
+            // estimator a point that stays where the foot first touched.
+            let r_wb = input.imu_quat;
+            for (k, &w) in contact.iter().enumerate() {
+                if w >= 0.5 {
+                    let w_world = r_wb * (input.gyro + self.legs.foot_angular_velocity[k]);
+                    self.roll[k] +=
+                        w_world.cross(&Vector3::new(0.0, 0.0, self.cfg.estimation.foot_radius))
+                            * dt;
+                    self.roll[k].z = 0.0;
+                } else {
+                    self.roll[k] = Vector3::zeros();
+                }
+            }
+            input.foot_position =
+                std::array::from_fn(|k| p[k] - r_wb.inverse_transform_vector(&self.roll[k]));
             input.foot_velocity = v;
             if self.kf_ready {
                 self.kf.update(&input);

@@ -26,6 +26,7 @@ pub mod estimation;
 pub mod fsm;
 pub mod gait;
 pub mod kinematics;
+pub mod process;
 pub mod scenario;
 pub mod wbic;
 
@@ -66,12 +67,13 @@ impl Answerer {
 /// The passive behaviour: desired positions at the measured ones, no gains, no feed-forward,
 /// and `enable = false`, so the robot side applies its damping law and nothing else.
 pub fn passive_command(state: &robot_state_t, cmd: &mut joint_command_t) {
-    cmd.q_des = state.q;
+    // A non-finite measurement is not echoed back: the robot side would refuse the command.
+    cmd.q_des = state.q.map(|q| if q.is_finite() { q } else { 0.0 });
     cmd.qd_des = [0.0; 18];
     cmd.tau_ff = [0.0; 18];
     cmd.kp = [0.0; 18];
     cmd.kd = [0.0; 18];
-    cmd.gripper_q_des = state.gripper_q;
+    cmd.gripper_q_des = state.gripper_q.map(|q| if q.is_finite() { q } else { 0.0 });
     cmd.enable = false;
 }
 

@@ -15,7 +15,13 @@ use lcm::Lcm;
 use locoman_types::channels;
 use locoman_types::locoman::{robot_state_t, user_command_t};
 
+// One port per test: test.sh runs every test binary inside one network namespace, and the
+// tests of this file run concurrently.
 const URL: &str = "udpm://239.255.76.67:7761?ttl=0";
+const URL_INTERRUPTED: &str = "udpm://239.255.76.67:7762?ttl=0";
+const URL_KEYS: &str = "udpm://239.255.76.67:7763?ttl=0";
+const URL_SIGTERM: &str = "udpm://239.255.76.67:7764?ttl=0";
+const URL_QUIT_KEYS: &str = "udpm://239.255.76.67:7765?ttl=0";
 const BIN: &str = env!("CARGO_BIN_EXE_locoman-teleop");
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -209,10 +215,10 @@ fn interrupted_scenario_sends_zero_velocity_and_fails() {
          torso_offset = [0, 0, 0.05, 0, 0, 0]\n[[step]]\nat = 100\nmode = \"stance\"\n",
     )
     .unwrap();
-    let lcm = Lcm::new(Some(URL)).unwrap();
+    let lcm = Lcm::new(Some(URL_INTERRUPTED)).unwrap();
     let users = subscribe_users(&lcm);
     let mut child = Command::new(BIN)
-        .args(["--lcm-url", URL, "--scenario"])
+        .args(["--lcm-url", URL_INTERRUPTED, "--scenario"])
         .arg(&path)
         .stdin(Stdio::null())
         .stdout(Stdio::piped())
@@ -331,14 +337,14 @@ struct Keyboard {
 }
 
 impl Keyboard {
-    fn start() -> Keyboard {
+    fn start(url: &str) -> Keyboard {
         let pty = open_pty();
         let before = termios_of(&pty.slave);
         assert!(!is_raw(&before), "a fresh pty starts cooked");
-        let lcm = Lcm::new(Some(URL)).unwrap();
+        let lcm = Lcm::new(Some(url)).unwrap();
         let users = subscribe_users(&lcm);
         let mut child = Command::new(BIN)
-            .args(["--lcm-url", URL])
+            .args(["--lcm-url", url])
             .stdin(Stdio::from(pty.slave.try_clone().unwrap()))
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())
@@ -464,7 +470,7 @@ fn keyboard_keys_become_commands_and_quit_restores_the_terminal() {
     {
         return;
     }
-    let mut kb = Keyboard::start();
+    let mut kb = Keyboard::start(URL_KEYS);
     let first = kb.wait_for("anything", |_| true);
     assert_eq!(
         (first.mode_request, first.velocity, first.torso_offset),
@@ -513,7 +519,7 @@ fn sigterm_sends_zero_velocity_and_restores_the_terminal() {
     if !lcm::netns::enter_or_reexec("sigterm_sends_zero_velocity_and_restores_the_terminal") {
         return;
     }
-    let mut kb = Keyboard::start();
+    let mut kb = Keyboard::start(URL_SIGTERM);
     kb.type_keys(b"wwe");
     kb.wait_for("a velocity", |m| m.velocity == [0.1, 0.0, -0.1]);
     // SAFETY: signalling our own child.
@@ -535,7 +541,7 @@ fn ctrl_c_and_esc_quit_like_x() {
         return;
     }
     for key in [&b"\x03"[..], b"\x1b"] {
-        let mut kb = Keyboard::start();
+        let mut kb = Keyboard::start(URL_QUIT_KEYS);
         kb.type_keys(b"w");
         kb.wait_for("vx", |m| m.velocity[0] == 0.05);
         kb.type_keys(key);

@@ -13,12 +13,12 @@
 //! Incoming messages are handled by LCM callbacks that feed the [`Runtime`] directly, stamped
 //! with the backend time of the tick they arrive in. Nothing allocates per tick after start-up.
 
-use std::sync::atomic::{AtomicBool, AtomicI64, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use locoman_types::channels;
-use locoman_types::locoman::{robot_state_t, sim_truth_t};
+use locoman_types::locoman::{joint_command_t, robot_state_t, sim_truth_t};
 
 use crate::backend::{ActuatorCommand, Backend, BackendError, Sensors};
 use crate::runtime::Runtime;
@@ -45,6 +45,19 @@ pub struct NodeConfig {
     pub duration_us: Option<i64>,
     /// Keep this many realtime tick periods for the jitter statistics. Default 200 000.
     pub jitter_samples: usize,
+    /// Fault injection for robustness tests: lose incoming commands at random, as a lossy link
+    /// would. Default none.
+    pub command_drop: Option<CommandDrop>,
+}
+
+/// Random loss of incoming commands (seeded, so a lockstep run stays reproducible). A lost
+/// command never reaches the runtime; in lockstep it still counts as the answer to its state,
+/// so the run goes on at once instead of waiting out the answer timeout.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CommandDrop {
+    /// Probability that a command is lost, 0..1.
+    pub probability: f64,
+    pub seed: u64,
 }
 
 impl Default for NodeConfig {
@@ -56,6 +69,7 @@ impl Default for NodeConfig {
             servo_per_control: 5,
             duration_us: None,
             jitter_samples: 200_000,
+            command_drop: None,
         }
     }
 }
@@ -75,6 +89,8 @@ pub struct RunStats {
     pub wall: Duration,
     /// Backend time at the end, µs.
     pub end_time_us: i64,
+    /// Commands lost on purpose ([`NodeConfig::command_drop`]).
+    pub commands_dropped: u64,
 }
 
 /// Why the loop stopped with an error.
@@ -97,8 +113,9 @@ pub fn run<B: Backend>(
 ) -> Result<(RunStats, Runtime), NodeError> {
     let shared = Arc::new(Mutex::new(runtime));
     let now_us = Arc::new(AtomicI64::new(0));
-    let subs = subscribe(lcm, &shared, &now_us)?;
-    let result = run_loop(backend, &shared, &now_us, lcm, config, stop);
+    let drops = Arc::new(Drops::new(config.command_drop));
+    let subs = subscribe(lcm, &shared, &now_us, &drops)?;
+    let result = run_loop(backend, &shared, &now_us, &drops, lcm, config, stop);
     backend.safe_stop();
     for s in subs {
         lcm.unsubscribe(s)?;
@@ -109,13 +126,66 @@ pub fn run<B: Backend>(
     result.map(|stats| (stats, runtime))
 }
 
+/// The state of [`CommandDrop`]: a splitmix64 generator, the state seq of the last command
+/// lost, and a count.
+#[derive(Debug)]
+struct Drops {
+    config: Option<CommandDrop>,
+    rng: AtomicU64,
+    last_dropped_state: AtomicI64,
+    count: AtomicU64,
+}
+
+impl Drops {
+    fn new(config: Option<CommandDrop>) -> Drops {
+        Drops {
+            rng: AtomicU64::new(config.map_or(0, |c| c.seed)),
+            config,
+            last_dropped_state: AtomicI64::new(i64::MIN),
+            count: AtomicU64::new(0),
+        }
+    }
+
+    /// Whether to lose this command (whose bytes are `data`).
+    fn drop_this(&self, data: &[u8]) -> bool {
+        let Some(c) = self.config else {
+            return false;
+        };
+        let mut z = self
+            .rng
+            .fetch_add(0x9E37_79B9_7F4A_7C15, Ordering::Relaxed)
+            .wrapping_add(0x9E37_79B9_7F4A_7C15);
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        z ^= z >> 31;
+        let u = (z >> 11) as f64 / (1u64 << 53) as f64;
+        if u >= c.probability {
+            return false;
+        }
+        // Only a decodable command can be an answer; anything else goes to the gate as usual.
+        match <joint_command_t as lcm_codec::Message>::decode(data) {
+            Ok(cmd) => {
+                self.last_dropped_state
+                    .store(cmd.state_seq, Ordering::Relaxed);
+                self.count.fetch_add(1, Ordering::Relaxed);
+                true
+            }
+            Err(_) => false,
+        }
+    }
+}
+
 fn subscribe(
     lcm: &lcm::Lcm,
     shared: &Arc<Mutex<Runtime>>,
     now_us: &Arc<AtomicI64>,
+    drops: &Arc<Drops>,
 ) -> Result<Vec<lcm::Subscription>, NodeError> {
-    let (rt, now) = (shared.clone(), now_us.clone());
+    let (rt, now, drops) = (shared.clone(), now_us.clone(), drops.clone());
     let cmd = lcm.subscribe_raw(channels::COMMAND, move |m| {
+        if drops.drop_this(m.data) {
+            return;
+        }
         let mut rt = rt.lock().unwrap_or_else(|p| p.into_inner());
         // A refusal is counted by reason inside the runtime and reported in robot_state_t.
         let _ = rt.handle_command_bytes(m.data, now.load(Ordering::Relaxed));
@@ -134,6 +204,7 @@ fn run_loop<B: Backend>(
     backend: &mut B,
     shared: &Arc<Mutex<Runtime>>,
     now_us: &AtomicI64,
+    drops: &Drops,
     lcm: &lcm::Lcm,
     config: &NodeConfig,
     stop: &AtomicBool,
@@ -178,6 +249,7 @@ fn run_loop<B: Backend>(
                     .lock()
                     .unwrap_or_else(|p| p.into_inner())
                     .has_answer_to(seq)
+                    || drops.last_dropped_state.load(Ordering::Relaxed) == seq
                 {
                     break;
                 }
@@ -238,6 +310,7 @@ fn run_loop<B: Backend>(
     }
     stats.wall = start.elapsed();
     stats.end_time_us = sensors.time_us;
+    stats.commands_dropped = drops.count.load(Ordering::Relaxed);
     Ok(stats)
 }
 

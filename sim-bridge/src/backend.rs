@@ -62,6 +62,8 @@ pub struct MujocoBackend {
     samples: Box<[Sensors]>,
     newest: usize,
     push_ticks_left: u64,
+    /// Index of the next scheduled push of `config.pushes`.
+    next_push: usize,
     /// Foot contact forces of the last constraint solve (world frame, N, FR FL RR RL): the
     /// forces that acted during the last step. Contact forces are solved in `mj_step2`, after
     /// which `mj_step1` moves the contact list on to the new state.
@@ -84,6 +86,8 @@ impl MujocoBackend {
         config: SimConfig,
     ) -> Result<MujocoBackend, SimError> {
         config.validate()?;
+        let mut config = config;
+        config.pushes.sort_by(|a, b| a.at.total_cmp(&b.at));
         check_mujoco_version().map_err(|message| SimError::MujocoVersion { message })?;
         let mjcf = locoman_mjcf(desc, &config);
         let model = MjModel::from_xml_string(&mjcf).map_err(|e| SimError::Mjcf {
@@ -104,6 +108,7 @@ impl MujocoBackend {
             gripper_target: [0.0; 2],
             newest: 0,
             push_ticks_left: 0,
+            next_push: 0,
             feet: [[0.0; 3]; 4],
             diverged_at_us: None,
         };
@@ -130,6 +135,7 @@ impl MujocoBackend {
         self.gripper_target = [0.0; 2];
         self.noise = Gaussian::new(self.config.noise.seed);
         self.clear_push();
+        self.next_push = 0;
         self.diverged_at_us = None;
         self.fill_samples();
     }
@@ -376,6 +382,16 @@ impl Backend for MujocoBackend {
             if self.push_ticks_left == 0 {
                 self.clear_push();
             }
+        }
+        // Scheduled pushes start at the first tick at or after their time (they are sorted).
+        while let Some(p) = self.config.pushes.get(self.next_push) {
+            if (time_us as f64) < p.at * 1e6 - 1.0 {
+                break;
+            }
+            let (force, duration) = (p.force, p.duration);
+            self.next_push += 1;
+            self.push(force, duration);
+            // This tick's forces were already used by mj_step2: the push acts from the next.
         }
         self.data.step1();
         // On an instability MuJoCo warns and resets the state to qpos0, which is finite: the

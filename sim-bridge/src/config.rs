@@ -130,6 +130,22 @@ pub struct SimConfig {
     /// an estimate (the LocoMan gripper's travel is not published; a quarter turn of the
     /// finger servo).
     pub gripper_range: [f64; 2],
+    /// Scheduled pushes on the trunk, for robustness runs (the controller is not told).
+    /// Default none. In TOML: `[[pushes]]` tables with `at` (s of simulated time since
+    /// start-up), `force` (N, world frame) and `duration` (s).
+    pub pushes: Vec<Push>,
+}
+
+/// A force on the trunk's centre of mass during a time window.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Push {
+    /// Start, s of simulated time since start-up.
+    pub at: f64,
+    /// Force, N, world frame.
+    pub force: [f64; 3],
+    /// Duration, s (at least one servo tick). The impulse is `force × duration`.
+    pub duration: f64,
 }
 
 impl Default for SimConfig {
@@ -138,6 +154,7 @@ impl Default for SimConfig {
             timestep: 0.0005,
             gravity: [0.0, 0.0, -9.81],
             floor_friction: [1.0, 0.005, 0.0001],
+            pushes: Vec::new(),
             hip_armature: GO1_HIP_ARMATURE,
             knee_armature: GO1_KNEE_ARMATURE,
             arm_armature: XC330_ARMATURE,
@@ -210,6 +227,17 @@ impl SimConfig {
         let [lo, hi] = self.gripper_range;
         if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
             return bad("gripper_range", "finite, [low, high] with low <= high");
+        }
+        for p in &self.pushes {
+            if !(p.at.is_finite() && p.at >= 0.0) {
+                return bad("pushes.at", "finite, >= 0 s");
+            }
+            if p.force.iter().any(|f| !(f.is_finite() && f.abs() <= 1e4)) {
+                return bad("pushes.force", "finite, |f| <= 1e4 N per axis");
+            }
+            if !(p.duration.is_finite() && p.duration > 0.0 && p.duration <= 10.0) {
+                return bad("pushes.duration", "0 < duration <= 10 s");
+            }
         }
         Ok(())
     }

@@ -63,7 +63,7 @@ pub mod report;
 pub mod snapshot;
 
 pub use backend::MujocoBackend;
-pub use config::{InitialPose, NoiseConfig, SimConfig};
+pub use config::{InitialPose, NoiseConfig, Push, SimConfig};
 pub use locoman_description::mjcf;
 pub use snapshot::snapshot;
 

@@ -15,6 +15,7 @@ use locoman_sim::{InitialPose, MujocoBackend, SimConfig};
 const USAGE: &str = "\
 usage: locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose lying|standing]
                    [--lcm-url URL] [--config SIM.toml] [--answer-timeout-ms MS]
+                   [--drop-commands P]
        locoman-sim --snapshot FILE.png [--pose lying|standing] [--config SIM.toml]
 
   --lockstep           after publishing state k, wait for the command answering k, then advance
@@ -27,6 +28,8 @@ usage: locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose lying|
   --config FILE        simulation settings (TOML, keys of locoman_sim::SimConfig)
   --answer-timeout-ms  lockstep: wall time to wait for an answer before advancing (default 100);
                        a missing answer is handled by the watchdog, exactly as on the robot
+  --drop-commands P    lose each incoming command with probability P (seeded, reproducible), as
+                       a lossy link would; for robustness runs (default 0)
   --snapshot FILE      write a PNG of the robot in its initial pose (headless, EGL) and exit
 
 The robot side starts PASSIVE: send estop_t{action = ACTION_ARM} on LOCOMAN_ESTOP once commands
@@ -40,6 +43,7 @@ struct Args {
     config: Option<PathBuf>,
     snapshot: Option<PathBuf>,
     answer_timeout_ms: u64,
+    drop_commands: f64,
 }
 
 fn parse_args() -> Result<Option<Args>> {
@@ -51,6 +55,7 @@ fn parse_args() -> Result<Option<Args>> {
         config: None,
         snapshot: None,
         answer_timeout_ms: 100,
+        drop_commands: 0.0,
     };
     let mut lockstep = true;
     let mut it = std::env::args().skip(1);
@@ -86,6 +91,16 @@ fn parse_args() -> Result<Option<Args>> {
                 a.answer_timeout_ms = v
                     .parse()
                     .with_context(|| format!("--answer-timeout-ms {v:?}"))?;
+            }
+            "--drop-commands" => {
+                let v = value("--drop-commands")?;
+                let p: f64 = v
+                    .parse()
+                    .with_context(|| format!("--drop-commands {v:?}"))?;
+                if !(0.0..1.0).contains(&p) {
+                    bail!("--drop-commands must be a probability in [0, 1), not {v}");
+                }
+                a.drop_commands = p;
             }
             other => bail!("unknown argument {other:?}\n\n{USAGE}"),
         }
@@ -149,6 +164,10 @@ fn main() -> Result<()> {
     let node_config = NodeConfig {
         pacing: args.pacing,
         duration_us: args.duration_s.map(|s| (s * 1e6).round() as i64),
+        command_drop: (args.drop_commands > 0.0).then_some(node::CommandDrop {
+            probability: args.drop_commands,
+            seed: 7,
+        }),
         ..NodeConfig::default()
     };
     tracing::info!(url = lcm.url(), pacing = ?args.pacing, pose = ?args.pose, "simulating");
@@ -156,7 +175,7 @@ fn main() -> Result<()> {
     let (stats, runtime) = node::run(&mut backend, runtime, &lcm, &node_config, &stop)?;
     let sim_s = stats.end_time_us as f64 * 1e-6;
     println!(
-        "simulated {sim_s:.3} s in {:.3} s wall ({:.1}x real time): {} states, {} unanswered, {} overruns; mode at the end {:?}; commands accepted {}, rejected {:?}",
+        "simulated {sim_s:.3} s in {:.3} s wall ({:.1}x real time): {} states, {} unanswered, {} overruns; mode at the end {:?}; commands accepted {}, rejected {:?}, dropped on purpose {}",
         stats.wall.as_secs_f64(),
         sim_s / stats.wall.as_secs_f64().max(1e-9),
         stats.states_published,
@@ -165,6 +184,7 @@ fn main() -> Result<()> {
         runtime.mode(),
         runtime.gate().accepted(),
         runtime.gate().rejected(),
+        stats.commands_dropped,
     );
     Ok(())
 }

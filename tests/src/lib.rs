@@ -9,6 +9,8 @@
 //!   (independently of the generated code), with array sizes consistent with their size members.
 //! - [`Env`]: where the official LCM tools of the project's `.venv` live.
 //! - [`stand`]: a scripted stand-up command stream for the simulation scenarios.
+//! - [`closed_loop`]: the robot side in MuJoCo, the controller and a log recorder in one test
+//!   process, for the controller's acceptance scenarios.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -20,6 +22,7 @@ use lcm_gen_rs::TypeSet;
 use rand::Rng;
 use serde_json::{Map, Value};
 
+pub mod closed_loop;
 pub mod stand;
 
 /// The torture types.

@@ -4,14 +4,14 @@
 //! it, so the same binary runs in lockstep, in real time and on the robot.
 
 use std::path::PathBuf;
-use std::time::{Duration, Instant};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
+use locoman_controller::process::{self, LoopOptions};
 use locoman_controller::scenario::Scenario;
 use locoman_controller::{Controller, ControllerConfig};
 use locoman_description::Description;
-use locoman_types::channels;
-use locoman_types::locoman::{estop_t, robot_state_t, user_command_t};
 
 const USAGE: &str = "\
 usage: locoman-controller [--lcm-url URL] [--config FILE] [--scenario FILE] [--max-states N]
@@ -72,18 +72,6 @@ fn parse_args() -> Result<Option<Args>> {
     Ok(Some(args))
 }
 
-fn fsm_name(code: i8) -> &'static str {
-    use locoman_types::locoman::controller_status_t as s;
-    match code {
-        s::FSM_PASSIVE => "PASSIVE",
-        s::FSM_STAND_UP => "STAND_UP",
-        s::FSM_STANCE => "STANCE",
-        s::FSM_LOCOMOTION => "LOCOMOTION",
-        s::FSM_DAMPING => "DAMPING",
-        _ => "OTHER",
-    }
-}
-
 fn main() -> Result<()> {
     tracing_subscriber::fmt()
         .with_env_filter(
@@ -105,95 +93,23 @@ fn main() -> Result<()> {
         Controller::new(&Description::locoman(), cfg).context("cannot set the controller up")?;
 
     let lcm = lcm::Lcm::new(args.url.as_deref()).context("cannot open LCM")?;
-    let (state_sub, states) = lcm.subscribe_channel::<robot_state_t>(channels::STATE, 64)?;
-    lcm.set_queue_capacity(&state_sub, 256)?;
-    let (user_sub, users) = lcm.subscribe_channel::<user_command_t>(channels::USER, 64)?;
-    tracing::info!(url = lcm.url(), "waiting for {}", channels::STATE);
-
-    let mut answered = 0u64;
-    let mut last_report = Instant::now();
-    let mut last_error = String::new();
-    let (mut last_fsm, mut last_second) = (-1i8, -1i64);
-    let mut arm = estop_t {
-        action: estop_t::ACTION_ARM,
-        source: "locoman-controller".into(),
-        ..Default::default()
-    };
-    loop {
-        lcm.handle_timeout(Duration::from_millis(100))?;
-        while let Ok(state) = states.try_recv() {
-            let t = Instant::now();
-            if let Some(s) = scenario.as_mut() {
-                while let Some(cmd) = s.due(state.utime) {
-                    lcm.publish_message(channels::USER, &cmd)?;
-                    controller.handle_user(&cmd);
-                }
-            }
-            while let Ok(user) = users.try_recv() {
-                if scenario.is_none() {
-                    controller.handle_user(&user);
-                }
-            }
-            controller.tick(&state);
-            controller.set_tick_time(t.elapsed());
-            let out = controller.outputs();
-            // ARM goes out before the answer, so the robot side (lockstep included) applies
-            // it to the state the answer is for.
-            if out.arm {
-                arm.utime = state.utime;
-                lcm.publish_message(channels::ESTOP, &arm)?;
-            }
-            lcm.publish_message(channels::COMMAND, &out.command)?;
-            let status = &out.status;
-            lcm.publish_message(channels::STATUS, status)?;
-            lcm.publish_message(channels::ESTIMATE, &out.estimate)?;
-            if out.wbic_valid {
-                lcm.publish_message(channels::WBIC, &out.wbic)?;
-            }
-            if status.last_error != last_error {
-                if !status.last_error.is_empty() {
-                    tracing::warn!(seq = state.seq, "{}", status.last_error);
-                }
-                last_error.clone_from(&status.last_error);
-            }
-            if args.progress {
-                let second = state.utime / 1_000_000;
-                if status.fsm_state != last_fsm || second != last_second {
-                    let e = &out.estimate;
-                    println!(
-                        "[robot time {:6.2} s] {:<11} estimate: height {:.3} m, velocity ({:+.2}, {:+.2}) m/s{}{}",
-                        state.utime as f64 * 1e-6,
-                        fsm_name(status.fsm_state),
-                        e.position[2],
-                        e.velocity[0],
-                        e.velocity[1],
-                        if status.last_error.is_empty() { "" } else { "  — " },
-                        status.last_error
-                    );
-                    last_fsm = status.fsm_state;
-                    last_second = second;
-                    use std::io::Write;
-                    std::io::stdout().flush()?;
-                }
-            }
-            answered += 1;
-            if answered == 1 {
-                tracing::info!(seq = state.seq, "first state received");
-            }
-            if args.max_states.is_some_and(|n| answered >= n) {
-                tracing::info!(answered, "done");
-                return Ok(());
-            }
-        }
-        if last_report.elapsed() >= Duration::from_secs(10) {
-            tracing::info!(
-                answered,
-                state = ?controller.state(),
-                undecodable = state_sub.decode_errors() + user_sub.decode_errors(),
-                dropped = state_sub.dropped(),
-                "status"
-            );
-            last_report = Instant::now();
-        }
+    // SIGTERM and SIGINT end the loop between two states (the robot side then damps after its
+    // watchdog time, as for any controller that stops answering).
+    static STOP: AtomicBool = AtomicBool::new(false);
+    extern "C" fn on_signal(_: libc::c_int) {
+        STOP.store(true, Ordering::Relaxed);
     }
+    // SAFETY: the handler only stores to an atomic, which is async-signal-safe.
+    unsafe {
+        libc::signal(libc::SIGTERM, on_signal as *const () as libc::sighandler_t);
+        libc::signal(libc::SIGINT, on_signal as *const () as libc::sighandler_t);
+    }
+    let opts = LoopOptions {
+        max_states: args.max_states,
+        progress: args.progress,
+        report_every: Some(Duration::from_secs(10)),
+    };
+    let stats = process::run(&lcm, &mut controller, scenario.as_mut(), &opts, &STOP)?;
+    tracing::info!(answered = stats.answered, "done");
+    Ok(())
 }

@@ -328,7 +328,7 @@ impl Wbic {
         let h_f = Vector6::from_fn(|r, _| data.bias[r]);
         let qp = ContactQp::new(&config.qp, &a_ff, &jt_f, &h_f).map_err(WbicError::Setup)?;
 
-        Ok(Wbic {
+        let mut wbic = Wbic {
             data,
             frames,
             config,
@@ -347,7 +347,30 @@ impl Wbic {
             last_solved: None,
             out: WbicOutput::default(),
             model,
-        })
+        };
+        // One tick on a standing robot: the solver sets up what it allocates on its first
+        // solve, so that no tick allocates after `new`.
+        let q = nominal_stand(0.28);
+        let tasks = [
+            Task {
+                kind: TaskKind::TorsoPosition,
+                target: TaskTarget::hold(Vector3::new(0.0, 0.0, 0.28)),
+            },
+            Task {
+                kind: TaskKind::TorsoOrientation,
+                target: TaskTarget::hold_rotation(Matrix3::identity()),
+            },
+        ];
+        wbic.tick(&WbicInput {
+            q: &q,
+            v: &[0.0; NV],
+            mode: OperationMode::Stance,
+            stance: [true; 4],
+            tasks: &tasks,
+        })?;
+        wbic.last_solved = None;
+        wbic.out = WbicOutput::default();
+        Ok(wbic)
     }
 
     /// The configuration in use.

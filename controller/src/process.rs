@@ -1,0 +1,167 @@
+//! The controller process's loop over LCM, shared by the `locoman-controller` binary and the
+//! scenario tests (which run it in a thread next to the simulated robot).
+//!
+//! For each robot state: the scenario's due commands (if any; also published on LOCOMAN_USER)
+//! and any operator messages, one [`Controller::tick`], then ARM (when asked, before the answer
+//! so that lockstep applies it to this state), LOCOMAN_COMMAND, LOCOMAN_STATUS,
+//! LOCOMAN_ESTIMATE and LOCOMAN_WBIC.
+
+use std::io::Write;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use locoman_types::channels;
+use locoman_types::locoman::{controller_status_t, estop_t, robot_state_t, user_command_t};
+
+use crate::scenario::Scenario;
+use crate::Controller;
+
+/// How the loop runs.
+#[derive(Debug, Clone, Default)]
+pub struct LoopOptions {
+    /// Stop after answering this many states.
+    pub max_states: Option<u64>,
+    /// Print the robot time and the FSM state on stdout once per robot second and at changes.
+    pub progress: bool,
+    /// Write a `tracing` line with counters every this often (wall time).
+    pub report_every: Option<Duration>,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default)]
+pub struct LoopStats {
+    pub answered: u64,
+    /// Tick computation times, µs (the first 100 000).
+    pub tick_us: Vec<u32>,
+}
+
+/// Name of a `controller_status_t.FSM_*` code.
+pub fn fsm_name(code: i8) -> &'static str {
+    use controller_status_t as s;
+    match code {
+        s::FSM_PASSIVE => "PASSIVE",
+        s::FSM_STAND_UP => "STAND_UP",
+        s::FSM_STANCE => "STANCE",
+        s::FSM_LOCOMOTION => "LOCOMOTION",
+        s::FSM_SINGLE_FOOT_MANIPULATION => "SINGLE_FOOT",
+        s::FSM_SINGLE_GRIPPER_MANIPULATION => "SINGLE_GRIPPER",
+        s::FSM_BIMANUAL_MANIPULATION => "BIMANUAL",
+        s::FSM_LOCO_MANIPULATION => "LOCO_MANIP",
+        s::FSM_DAMPING => "DAMPING",
+        _ => "UNKNOWN",
+    }
+}
+
+/// Runs until `stop` is set or `max_states` states are answered.
+pub fn run(
+    lcm: &lcm::Lcm,
+    controller: &mut Controller,
+    mut scenario: Option<&mut Scenario>,
+    opts: &LoopOptions,
+    stop: &AtomicBool,
+) -> Result<LoopStats, lcm::Error> {
+    let (state_sub, states) = lcm.subscribe_channel::<robot_state_t>(channels::STATE, 64)?;
+    lcm.set_queue_capacity(&state_sub, 256)?;
+    let (user_sub, users) = lcm.subscribe_channel::<user_command_t>(channels::USER, 64)?;
+    tracing::info!(url = lcm.url(), "waiting for {}", channels::STATE);
+
+    let mut stats = LoopStats {
+        tick_us: Vec::with_capacity(100_000),
+        ..LoopStats::default()
+    };
+    let mut last_report = Instant::now();
+    let mut last_error = String::with_capacity(256);
+    let (mut last_fsm, mut last_second) = (-1i8, -1i64);
+    let mut arm = estop_t {
+        action: estop_t::ACTION_ARM,
+        source: "locoman-controller".into(),
+        ..Default::default()
+    };
+    let mut stdout = std::io::stdout();
+    while !stop.load(Ordering::Relaxed) {
+        lcm.handle_timeout(Duration::from_millis(20))?;
+        while let Ok(state) = states.try_recv() {
+            let t = Instant::now();
+            if let Some(s) = scenario.as_deref_mut() {
+                while let Some(cmd) = s.due(state.utime) {
+                    lcm.publish_message(channels::USER, &cmd)?;
+                    controller.handle_user(&cmd);
+                }
+            }
+            while let Ok(user) = users.try_recv() {
+                // A scripted run takes its operator from the script only.
+                if scenario.is_none() {
+                    controller.handle_user(&user);
+                }
+            }
+            controller.tick(&state);
+            let elapsed = t.elapsed();
+            controller.set_tick_time(elapsed);
+            let out = controller.outputs();
+            if out.arm {
+                arm.utime = state.utime;
+                lcm.publish_message(channels::ESTOP, &arm)?;
+            }
+            lcm.publish_message(channels::COMMAND, &out.command)?;
+            let status = &out.status;
+            lcm.publish_message(channels::STATUS, status)?;
+            lcm.publish_message(channels::ESTIMATE, &out.estimate)?;
+            if out.wbic_valid {
+                lcm.publish_message(channels::WBIC, &out.wbic)?;
+            }
+            if stats.tick_us.len() < stats.tick_us.capacity() {
+                stats
+                    .tick_us
+                    .push(elapsed.as_micros().min(u32::MAX as u128) as u32);
+            }
+            if status.last_error != last_error {
+                if !status.last_error.is_empty() {
+                    tracing::warn!(seq = state.seq, "{}", status.last_error);
+                }
+                last_error.clear();
+                last_error.push_str(&status.last_error);
+            }
+            if opts.progress {
+                let second = state.utime.div_euclid(1_000_000);
+                if status.fsm_state != last_fsm || second != last_second {
+                    let e = &out.estimate;
+                    let _ = writeln!(
+                        stdout,
+                        "[robot time {:6.2} s] {:<11} estimate: height {:.3} m, velocity ({:+.2}, {:+.2}) m/s{}{}",
+                        state.utime as f64 * 1e-6,
+                        fsm_name(status.fsm_state),
+                        e.position[2],
+                        e.velocity[0],
+                        e.velocity[1],
+                        if status.last_error.is_empty() { "" } else { "  — " },
+                        status.last_error
+                    );
+                    let _ = stdout.flush();
+                    last_fsm = status.fsm_state;
+                    last_second = second;
+                }
+            }
+            stats.answered += 1;
+            if stats.answered == 1 {
+                tracing::info!(seq = state.seq, "first state received");
+            }
+            if opts.max_states.is_some_and(|n| stats.answered >= n) {
+                return Ok(stats);
+            }
+        }
+        if opts
+            .report_every
+            .is_some_and(|every| last_report.elapsed() >= every)
+        {
+            tracing::info!(
+                answered = stats.answered,
+                state = ?controller.state(),
+                undecodable = state_sub.decode_errors() + user_sub.decode_errors(),
+                dropped = state_sub.dropped(),
+                "status"
+            );
+            last_report = Instant::now();
+        }
+    }
+    Ok(stats)
+}

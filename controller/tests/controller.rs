@@ -1,0 +1,99 @@
+//! The controller without a simulator: operator input is validated, refusals are reported on
+//! the status, and bad robot states never produce commands that act.
+
+use locoman_controller::{Controller, ControllerConfig};
+use locoman_description::Description;
+use locoman_types::locoman::{controller_status_t, robot_state_t, user_command_t};
+
+fn lying_state(seq: i64) -> robot_state_t {
+    let mut s = robot_state_t {
+        seq,
+        utime: seq * 2500,
+        imu_quat: [1.0, 0.0, 0.0, 0.0],
+        imu_acc: [0.0, 0.0, 9.81],
+        ..Default::default()
+    };
+    for leg in 0..4 {
+        s.q[3 * leg + 1] = 1.1;
+        s.q[3 * leg + 2] = -2.7;
+    }
+    s
+}
+
+#[test]
+fn bad_operator_input_is_refused_with_a_status_message_and_nothing_else_changes() {
+    let mut c = Controller::new(&Description::locoman(), ControllerConfig::default()).unwrap();
+    c.tick(&lying_state(0));
+    let cases: [(user_command_t, &str); 4] = [
+        (
+            user_command_t {
+                mode_request: 99,
+                ..Default::default()
+            },
+            "unknown mode_request 99",
+        ),
+        (
+            user_command_t {
+                mode_request: user_command_t::MODE_LOCOMOTION,
+                velocity: [f64::NAN, 0.0, 0.0],
+                ..Default::default()
+            },
+            "non-finite velocity[0]",
+        ),
+        (
+            user_command_t {
+                mode_request: user_command_t::MODE_STANCE,
+                torso_offset: [0.0, 0.0, 0.5, 0.0, 0.0, 0.0],
+                ..Default::default()
+            },
+            "torso_offset[2] = 0.5 beyond ±0.2",
+        ),
+        (
+            user_command_t {
+                mode_request: user_command_t::MODE_BIMANUAL_MANIPULATION,
+                ..Default::default()
+            },
+            "not available yet",
+        ),
+    ];
+    for (i, (msg, needle)) in cases.iter().enumerate() {
+        c.handle_user(msg);
+        let out = c.tick(&lying_state(1 + i as i64));
+        assert!(
+            out.status.last_error.contains(needle),
+            "{needle:?} not in {:?}",
+            out.status.last_error
+        );
+        // Refused as a whole: still passive, nothing armed, no torque asked for.
+        assert_eq!(out.status.fsm_state, controller_status_t::FSM_PASSIVE);
+        assert!(!out.arm && !out.command.enable);
+    }
+}
+
+#[test]
+fn a_non_finite_robot_state_sends_the_controller_to_damping() {
+    let mut c = Controller::new(&Description::locoman(), ControllerConfig::default()).unwrap();
+    c.tick(&lying_state(0));
+    c.handle_user(&user_command_t {
+        mode_request: user_command_t::MODE_STANCE,
+        ..Default::default()
+    });
+    let out = c.tick(&lying_state(1));
+    assert_eq!(out.status.fsm_state, controller_status_t::FSM_STAND_UP);
+    assert!(out.arm && out.command.enable);
+    let mut bad = lying_state(2);
+    bad.qd[4] = f64::NAN;
+    let out = c.tick(&bad);
+    assert_eq!(out.status.fsm_state, controller_status_t::FSM_DAMPING);
+    assert!(!out.command.enable, "damping disables the command");
+    assert!(
+        out.command.q_des.iter().all(|x| x.is_finite()),
+        "the command echoes a NaN"
+    );
+    assert!(
+        out.status.last_error.contains("non-finite"),
+        "{}",
+        out.status.last_error
+    );
+    assert_eq!(out.status.safety_trips, 1);
+}

@@ -1,0 +1,78 @@
+//! A controller tick allocates nothing after warm-up, through stand-up, stance and trotting:
+//! the robot states and operator commands of a closed-loop MuJoCo run are replayed into a fresh
+//! controller, counting this thread's allocations around every tick.
+
+use lcm::log::Reader;
+use locoman_controller::Controller;
+use locoman_description::Description;
+use locoman_tests::closed_loop::{sim_controller_config, ClosedLoop};
+use locoman_types::channels;
+use locoman_types::locoman::{controller_status_t, robot_state_t, user_command_t};
+
+#[global_allocator]
+static GLOBAL: alloc_count::Counting = alloc_count::Counting;
+
+#[test]
+fn a_controller_tick_allocates_nothing_after_warm_up() {
+    if !lcm::netns::enter_or_reexec("a_controller_tick_allocates_nothing_after_warm_up") {
+        return;
+    }
+    let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let log = dir.join("controller-no-alloc.lcmlog");
+    let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
+                    [[step]]\nat = 3\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
+                    [[step]]\nat = 7\nmode = \"stance\"\n[[step]]\nat = 9\n";
+    ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 9.0, &log).run();
+
+    let mut controller = Controller::new(&Description::locoman(), sim_controller_config()).unwrap();
+    let mut reader = Reader::open(&log).unwrap();
+    let (mut ticks, mut counted, mut allocations) = (0u64, 0u64, 0usize);
+    let mut seen = [false; 4];
+    while let Some(ev) = reader.read_event().unwrap() {
+        if ev.channel == channels::USER {
+            let u: user_command_t = ev.decode().unwrap();
+            controller.handle_user(&u);
+        } else if ev.channel == channels::STATE {
+            let s: robot_state_t = ev.decode().unwrap();
+            let before = alloc_count::allocations();
+            let out = controller.tick(&s);
+            let fsm = out.status.fsm_state;
+            let after = alloc_count::allocations();
+            ticks += 1;
+            // Warm-up: the first second.
+            if ticks > 400 {
+                allocations += after - before;
+                counted += 1;
+                if after > before {
+                    println!(
+                        "tick {ticks} (robot time {:.4} s, FSM {fsm}): {} allocations",
+                        s.utime as f64 * 1e-6,
+                        after - before
+                    );
+                }
+            }
+            for (k, code) in [
+                controller_status_t::FSM_STAND_UP,
+                controller_status_t::FSM_STANCE,
+                controller_status_t::FSM_LOCOMOTION,
+                controller_status_t::FSM_DAMPING,
+            ]
+            .iter()
+            .enumerate()
+            {
+                seen[k] |= fsm == *code;
+            }
+        }
+    }
+    println!("{counted} ticks counted after warm-up, {allocations} allocations");
+    assert!(
+        seen[0] && seen[1] && seen[2],
+        "replay went through stand-up, stance, locomotion: {seen:?}"
+    );
+    assert!(!seen[3], "the replay tripped a safety check");
+    assert!(counted > 3000);
+    assert_eq!(
+        allocations, 0,
+        "{allocations} allocations in {counted} ticks"
+    );
+}

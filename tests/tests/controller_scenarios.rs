@@ -1,0 +1,387 @@
+//! Acceptance scenarios of the controller in MuJoCo, closed loop over LCM, lockstep (so each
+//! run is deterministic): stand-up and stance, trotting, turning, trotting in place, the state
+//! estimator against the simulator's ground truth, pushes, lost commands, and a controller
+//! killed mid-trot and restarted. Metrics come from `locoman_sim::report` on the run's log, the
+//! same code as `scripts/run-sim.sh`'s summary.
+
+use std::path::PathBuf;
+
+use lcm::log::Reader;
+use locoman_sim::report::Report;
+use locoman_sim::Push;
+use locoman_tests::closed_loop::{ClosedLoop, ControllerRun, Outcome};
+use locoman_types::channels;
+use locoman_types::locoman::{controller_status_t, joint_command_t, robot_state_t};
+
+fn url(port: u16) -> String {
+    format!("udpm://239.255.76.67:{port}?ttl=0")
+}
+
+fn log_path(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("controller-scenarios");
+    std::fs::create_dir_all(&dir).unwrap();
+    dir.join(format!("{name}.lcmlog"))
+}
+
+const NOMINAL: f64 = 0.28;
+
+fn print(name: &str, r: &Report) {
+    println!("== {name}");
+    for row in &r.table {
+        println!("  {:<50} {:>10} {}", row.metric, row.display, row.unit);
+    }
+    for w in &r.warnings {
+        println!("  warning: {w}");
+    }
+}
+
+fn no_fall(r: &Report) {
+    assert!(r.fall.is_none(), "the robot fell: {:?}", r.fall);
+}
+
+/// Robot-side modes and controller states over the run, from the log.
+struct Timeline {
+    /// (utime µs, robot_state_t.mode)
+    robot_modes: Vec<(i64, i8)>,
+    /// (utime µs, controller_status_t)
+    statuses: Vec<(i64, controller_status_t)>,
+    /// (state_seq, joint_command_t.utime)
+    commands: Vec<(i64, i64)>,
+}
+
+fn timeline(o: &Outcome) -> Timeline {
+    let mut r = Reader::open(&o.log).unwrap();
+    let mut t = Timeline {
+        robot_modes: Vec::new(),
+        statuses: Vec::new(),
+        commands: Vec::new(),
+    };
+    while let Some(ev) = r.read_event().unwrap() {
+        if ev.channel == channels::STATE {
+            let s: robot_state_t = ev.decode().unwrap();
+            t.robot_modes.push((s.utime, s.mode));
+        } else if ev.channel == channels::STATUS {
+            let s: controller_status_t = ev.decode().unwrap();
+            t.statuses.push((s.utime, s));
+        } else if ev.channel == channels::COMMAND {
+            let c: joint_command_t = ev.decode().unwrap();
+            t.commands.push((c.state_seq, c.utime));
+        }
+    }
+    t
+}
+
+#[test]
+fn stand_up_then_stance_holds_height_within_1_cm_and_attitude_within_2_degrees() {
+    if !lcm::netns::enter_or_reexec(
+        "stand_up_then_stance_holds_height_within_1_cm_and_attitude_within_2_degrees",
+    ) {
+        return;
+    }
+    let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 13\n";
+    let o = ClosedLoop::new(&url(7771), scenario, 13.0, &log_path("stance")).run();
+    let r = o.report(NOMINAL);
+    print("stance", &r);
+    no_fall(&r);
+    let s = r.stance.first().expect("a stance segment");
+    assert!(
+        s.end_s - s.window_start_s >= 9.99,
+        "evaluated {} s",
+        s.end_s - s.window_start_s
+    );
+    assert!(
+        s.max_abs_height_error_m < 0.01,
+        "height off by {} m",
+        s.max_abs_height_error_m
+    );
+    assert!(s.max_abs_roll_deg < 2.0 && s.max_abs_pitch_deg < 2.0);
+    assert_eq!(o.robot.unanswered_states, 0);
+}
+
+#[test]
+fn trot_forward_at_0_3_m_s_tracks_velocity_without_drifting_sideways() {
+    if !lcm::netns::enter_or_reexec(
+        "trot_forward_at_0_3_m_s_tracks_velocity_without_drifting_sideways",
+    ) {
+        return;
+    }
+    let scenario = include_str!("../../controller/scenarios/trot.toml");
+    let o = ClosedLoop::new(&url(7772), scenario, 17.0, &log_path("trot")).run();
+    let r = o.report(NOMINAL);
+    print("trot", &r);
+    no_fall(&r);
+    let l = r
+        .locomotion
+        .iter()
+        .find(|l| l.command[0] == 0.3)
+        .expect("the 0.3 m/s interval");
+    assert!(
+        l.end_s - l.window_start_s >= 9.99,
+        "evaluated {} s",
+        l.end_s - l.window_start_s
+    );
+    assert!(
+        l.mean_forward_velocity_error_mps.abs() < 0.05,
+        "forward velocity error {} m/s",
+        l.mean_forward_velocity_error_mps
+    );
+    assert!(
+        l.lateral_drift_m.abs() < 0.1,
+        "lateral drift {} m",
+        l.lateral_drift_m
+    );
+}
+
+#[test]
+fn turning_at_0_3_rad_s_is_tracked_within_20_percent() {
+    if !lcm::netns::enter_or_reexec("turning_at_0_3_rad_s_is_tracked_within_20_percent") {
+        return;
+    }
+    let scenario = include_str!("../../controller/scenarios/turn.toml");
+    let o = ClosedLoop::new(&url(7773), scenario, 17.0, &log_path("turn")).run();
+    let r = o.report(NOMINAL);
+    print("turn", &r);
+    no_fall(&r);
+    let l = r
+        .locomotion
+        .iter()
+        .find(|l| l.command[2] == 0.3)
+        .expect("the yaw interval");
+    let e = l.yaw_rate_relative_error.expect("yaw rate error");
+    assert!(e.abs() < 0.2, "yaw rate off by {:.1} %", e * 100.0);
+}
+
+#[test]
+fn trotting_in_place_is_stable_for_30_s() {
+    if !lcm::netns::enter_or_reexec("trotting_in_place_is_stable_for_30_s") {
+        return;
+    }
+    let scenario = include_str!("../../controller/scenarios/trot-in-place.toml");
+    let o = ClosedLoop::new(&url(7774), scenario, 35.0, &log_path("trot-in-place")).run();
+    let r = o.report(NOMINAL);
+    print("trot in place", &r);
+    no_fall(&r);
+    let l = r.locomotion.first().expect("the trot-in-place interval");
+    assert!(l.end_s - l.window_start_s >= 28.0);
+    assert!(
+        l.lateral_drift_m.abs() < 0.1,
+        "lateral drift {} m",
+        l.lateral_drift_m
+    );
+    assert!(l.mean_forward_velocity_error_mps.abs() < 0.05);
+    let t = timeline(&o);
+    assert!(
+        t.statuses
+            .iter()
+            .all(|(_, s)| s.fsm_state != controller_status_t::FSM_DAMPING),
+        "the controller gave up"
+    );
+}
+
+#[test]
+fn estimator_drifts_less_than_5_cm_over_a_1_m_trot() {
+    if !lcm::netns::enter_or_reexec("estimator_drifts_less_than_5_cm_over_a_1_m_trot") {
+        return;
+    }
+    // 1 m at 0.3 m/s (the ramp to 0.3 m/s takes 0.6 s, the stop as long), then stand.
+    let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
+                    [[step]]\nat = 3\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0]\n\
+                    [[step]]\nat = 6.33\nvelocity = [0, 0, 0]\n\
+                    [[step]]\nat = 7.5\nmode = \"stance\"\n[[step]]\nat = 9\n";
+    let o = ClosedLoop::new(&url(7775), scenario, 9.0, &log_path("estimator")).run();
+    let r = o.report(NOMINAL);
+    print("estimator", &r);
+    no_fall(&r);
+    let e = r.estimator.as_ref().expect("estimator metrics");
+    assert!(
+        e.final_position_error_m < 0.05,
+        "position drift {} m",
+        e.final_position_error_m
+    );
+    assert!(
+        e.velocity_rms_mps < 0.05,
+        "velocity RMS {} m/s",
+        e.velocity_rms_mps
+    );
+}
+
+/// 6 N·s sideways (60 N for 0.1 s): the trunk's velocity jumps by about 0.5 m/s.
+fn sideways_push(at: f64) -> Push {
+    Push {
+        at,
+        force: [0.0, 60.0, 0.0],
+        duration: 0.1,
+    }
+}
+
+#[test]
+fn a_sideways_push_is_survived_standing_and_trotting() {
+    if !lcm::netns::enter_or_reexec("a_sideways_push_is_survived_standing_and_trotting") {
+        return;
+    }
+    let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
+                    [[step]]\nat = 6\nmode = \"locomotion\"\nvelocity = [0.2, 0, 0]\n\
+                    [[step]]\nat = 13\nmode = \"stance\"\n[[step]]\nat = 15\n";
+    let mut run = ClosedLoop::new(&url(7776), scenario, 15.0, &log_path("push"));
+    run.sim.pushes = vec![sideways_push(4.0), sideways_push(10.0)];
+    let o = run.run();
+    let r = o.report(NOMINAL);
+    print("pushes", &r);
+    no_fall(&r);
+    let t = timeline(&o);
+    assert!(
+        t.statuses
+            .iter()
+            .all(|(_, s)| s.fsm_state != controller_status_t::FSM_DAMPING),
+        "a push made the controller give up"
+    );
+    let last = t.statuses.last().unwrap().1.fsm_state;
+    assert_eq!(last, controller_status_t::FSM_STANCE);
+}
+
+#[test]
+fn losing_10_percent_of_commands_trips_no_watchdog_and_no_fall() {
+    if !lcm::netns::enter_or_reexec("losing_10_percent_of_commands_trips_no_watchdog_and_no_fall") {
+        return;
+    }
+    let scenario = include_str!("../../controller/scenarios/trot.toml");
+    let mut run = ClosedLoop::new(&url(7777), scenario, 17.0, &log_path("drops"));
+    run.command_drop = Some(0.1);
+    let o = run.run();
+    let r = o.report(NOMINAL);
+    print("10 % commands lost", &r);
+    no_fall(&r);
+    let lost = o.robot.commands_dropped as f64 / o.robot.states_published as f64;
+    println!(
+        "  commands lost: {} of {} ({:.1} %)",
+        o.robot.commands_dropped,
+        o.robot.states_published,
+        lost * 100.0
+    );
+    assert!((0.08..0.12).contains(&lost), "lost {lost}");
+    let t = timeline(&o);
+    let armed_at = t
+        .robot_modes
+        .iter()
+        .find(|(_, m)| *m == robot_state_t::MODE_ARMED)
+        .expect("armed")
+        .0;
+    assert!(
+        t.robot_modes
+            .iter()
+            .filter(|(u, _)| *u > armed_at)
+            .all(|(_, m)| *m == robot_state_t::MODE_ARMED),
+        "the watchdog tripped"
+    );
+}
+
+/// Runs `first` until `kill_after` answered states, leaves the robot without a controller for
+/// about 0.5 s of robot time, then starts a new controller that asks for stance.
+fn kill_and_restart(port: u16, name: &str, first: &str, kill_after: u64, duration: f64) -> Outcome {
+    let mut run = ClosedLoop::new(&url(port), first, duration, &log_path(name));
+    run.runs = vec![
+        ControllerRun {
+            scenario: first.to_owned(),
+            max_states: Some(kill_after),
+            start_after: std::time::Duration::ZERO,
+        },
+        ControllerRun {
+            scenario: "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 1\n".to_owned(),
+            max_states: None,
+            start_after: std::time::Duration::from_secs(1),
+        },
+    ];
+    // While nobody answers, advance after 5 ms of wall time per state.
+    run.answer_timeout = std::time::Duration::from_millis(5);
+    run.run()
+}
+
+/// Robot time of the first DAMPING state after the last command of the killed controller, and
+/// of the re-arming after it.
+fn damping_and_rearm(t: &Timeline, kill_after: u64) -> (i64, i64) {
+    let last_seq = kill_after as i64 - 1;
+    let (_, last_cmd_utime) = *t.commands.iter().find(|(seq, _)| *seq == last_seq).unwrap();
+    let damping = t
+        .robot_modes
+        .iter()
+        .find(|(u, m)| *u > last_cmd_utime && *m == robot_state_t::MODE_DAMPING)
+        .expect("the robot side damps")
+        .0;
+    let after_ms = (damping - last_cmd_utime) as f64 * 1e-3;
+    println!("damping reported {after_ms:.1} ms after the last command");
+    assert!(after_ms <= 50.0, "damping only after {after_ms} ms");
+    let rearmed = t
+        .robot_modes
+        .iter()
+        .find(|(u, m)| *u > damping && *m == robot_state_t::MODE_ARMED)
+        .expect("re-armed by the new controller")
+        .0;
+    (damping, rearmed)
+}
+
+#[test]
+fn a_controller_killed_in_stance_leaves_the_robot_damping_and_a_restarted_one_stands_it_up() {
+    if !lcm::netns::enter_or_reexec(
+        "a_controller_killed_in_stance_leaves_the_robot_damping_and_a_restarted_one_stands_it_up",
+    ) {
+        return;
+    }
+    let stance = "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 1\n";
+    let o = kill_and_restart(7779, "kill-stance", stance, 1600, 12.0);
+    let t = timeline(&o);
+    let (_, rearmed) = damping_and_rearm(&t, 1600);
+    let back = t
+        .statuses
+        .iter()
+        .find(|(u, s)| *u > rearmed && s.fsm_state == controller_status_t::FSM_STANCE)
+        .expect("back in stance")
+        .0;
+    println!(
+        "in stance {:.2} s after re-arming",
+        (back - rearmed) as f64 * 1e-6
+    );
+    let r = o.report(NOMINAL);
+    print("kill in stance and restart", &r);
+    let s = r.stance.last().expect("the final stance");
+    assert!(
+        s.start_s * 1e6 >= back as f64 - 1.0,
+        "the last stance is the restarted one"
+    );
+    assert!(
+        s.max_abs_height_error_m < 0.01,
+        "height off by {}",
+        s.max_abs_height_error_m
+    );
+    assert!(s.max_abs_roll_deg < 2.0 && s.max_abs_pitch_deg < 2.0);
+}
+
+#[test]
+fn a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_refuses_a_tipped_robot(
+) {
+    if !lcm::netns::enter_or_reexec(
+        "a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_refuses_a_tipped_robot",
+    ) {
+        return;
+    }
+    // Killed 7 s in, mid-trot. With two feet in the air the damped robot collapses onto its
+    // side (about 45° of roll). The stand-up cannot right it from there: the new controller
+    // arms, stands up, and its tilt check sends it to damping rather than balancing on a
+    // tipped robot. (Self-righting is not implemented.)
+    let trot = include_str!("../../controller/scenarios/trot.toml");
+    let o = kill_and_restart(7778, "kill-trot", trot, 2800, 14.0);
+    let t = timeline(&o);
+    let (_, rearmed) = damping_and_rearm(&t, 2800);
+    let r = o.report(NOMINAL);
+    print("kill mid-trot and restart", &r);
+    let after: Vec<_> = t.statuses.iter().filter(|(u, _)| *u > rearmed).collect();
+    assert!(after
+        .iter()
+        .any(|(_, s)| s.fsm_state == controller_status_t::FSM_STAND_UP));
+    let (_, last) = after.last().unwrap();
+    if r.fall.is_some() {
+        assert_eq!(last.fsm_state, controller_status_t::FSM_DAMPING);
+        assert!(last.last_error.contains("tilt"), "{}", last.last_error);
+    } else {
+        assert_eq!(last.fsm_state, controller_status_t::FSM_STANCE);
+    }
+}
