@@ -586,6 +586,23 @@ impl Controller {
                     },
                 });
                 let stance = self.gait.stance();
+                // Safety: a stance foot far from under its hip means the legs are losing the
+                // robot (a slip, a stumble): stop stepping and return to stance.
+                let max_offset = self.cfg.fsm.max_foot_offset;
+                let feet_ok = (0..4).all(|k| {
+                    !stance[k]
+                        || (self.legs.foot_position[k] - self.legs.hips()[k])
+                            .xy()
+                            .norm()
+                            <= max_offset
+                });
+                if !feet_ok && !l.stopping {
+                    l.stopping = true;
+                    self.gait.request_stop();
+                    self.last_error.clear();
+                    self.last_error
+                        .push_str("stance foot beyond fsm.max_foot_offset from its hip: stopping");
+                }
                 for (k, event) in events.iter().enumerate() {
                     let foot_world = est.position + R * self.legs.foot_position[k];
                     if matches!(event, Some(crate::gait::Event::LiftOff)) {
