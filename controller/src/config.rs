@@ -50,7 +50,10 @@ pub struct FsmConfig {
     pub stand_pose: [f64; 3],
     /// Time over which a new controller (the WBIC after the stand-up) blends in from the
     /// previous command, s: the torque step at a switch is at most the difference of the two
-    /// commands times dt/blend_time. Default 0.25.
+    /// commands times dt/blend_time. Default 0.25. Inside the trot, each foot's load ramps in
+    /// after touch-down and out before lift-off (`gait.contact_ramp`); the trot scenario test
+    /// bounds the feed-forward step between two commands by 12 N·m over the whole run
+    /// (measured 8.9 N·m; 16 N·m without the load ramp).
     pub blend_time: f64,
     /// Time over which stance moves the torso to its target, s. Default 1.0.
     pub stance_move_time: f64,

@@ -662,6 +662,16 @@ impl Controller {
         v[..3].copy_from_slice(est.velocity.as_slice());
         v[3..6].copy_from_slice(&state.imu_gyro);
         v[6..].copy_from_slice(&state.qd);
+        // While trotting, a foot's load ramps in after touch-down and out before lift-off with
+        // the gait's contact expectation (0.5 at the event, 1 a contact ramp later), so forces
+        // and torques move between feet over several ticks.
+        let load = match &self.state {
+            FsmState::Locomotion(_) => {
+                std::array::from_fn(|k| (2.0 * (self.gait.contact_plan(k) - 0.5)).clamp(0.05, 1.0))
+            }
+            _ => [1.0; 4],
+        };
+        self.wbic.set_load_limit(load);
         let input = WbicInput {
             q: &q,
             v: &v,

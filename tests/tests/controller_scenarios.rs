@@ -47,6 +47,8 @@ struct Timeline {
     statuses: Vec<(i64, controller_status_t)>,
     /// (state_seq, joint_command_t.utime)
     commands: Vec<(i64, i64)>,
+    /// Feed-forward torques of the enabled commands, in order.
+    tau_ff: Vec<[f64; 18]>,
 }
 
 fn timeline(o: &Outcome) -> Timeline {
@@ -55,6 +57,7 @@ fn timeline(o: &Outcome) -> Timeline {
         robot_modes: Vec::new(),
         statuses: Vec::new(),
         commands: Vec::new(),
+        tau_ff: Vec::new(),
     };
     while let Some(ev) = r.read_event().unwrap() {
         if ev.channel == channels::STATE {
@@ -66,6 +69,9 @@ fn timeline(o: &Outcome) -> Timeline {
         } else if ev.channel == channels::COMMAND {
             let c: joint_command_t = ev.decode().unwrap();
             t.commands.push((c.state_seq, c.utime));
+            if c.enable {
+                t.tau_ff.push(c.tau_ff);
+            }
         }
     }
     t
@@ -130,6 +136,22 @@ fn trot_forward_at_0_3_m_s_tracks_velocity_without_drifting_sideways() {
         "lateral drift {} m",
         l.lateral_drift_m
     );
+
+    // Torque continuity through stand-up → stance → locomotion → stance and every contact
+    // switch of the trot: the stand-up's command is blended out over fsm.blend_time, and a
+    // foot's load ramps in and out with the gait's contact expectation.
+    let t = timeline(&o);
+    let step = t
+        .tau_ff
+        .windows(2)
+        .map(|w| {
+            (0..18)
+                .map(|j| (w[1][j] - w[0][j]).abs())
+                .fold(0.0, f64::max)
+        })
+        .fold(0.0, f64::max);
+    println!("  largest feed-forward torque step between two commands: {step:.2} N·m");
+    assert!(step <= 12.0, "a torque step of {step} N·m");
 }
 
 #[test]

@@ -398,6 +398,12 @@ impl Wbic {
         &self.hierarchy
     }
 
+    /// Limits each stance foot's normal force to a fraction of `qp.fz_max` from the next tick
+    /// on (see [`ContactQp::set_load_limit`]); `[1.0; 4]` (the default) lifts the limit.
+    pub fn set_load_limit(&mut self, fraction: [f64; 4]) {
+        self.qp.set_load_limit(fraction);
+    }
+
     /// Changes the QP's iteration limit (set-up time only: this allocates). A limit too small
     /// to converge exercises the fallback path.
     pub fn set_qp_iteration_limit(&mut self, max_iterations: u32) -> Result<(), WbicError> {

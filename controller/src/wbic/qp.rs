@@ -74,6 +74,9 @@ pub struct ContactQp {
     eq_index: [[usize; NX]; NEQ],
     b: Vec<f64>,
     fz_min: f64,
+    fz_max: f64,
+    /// Fraction of `fz_max` each foot may carry this tick ([`ContactQp::set_load_limit`]).
+    load_limit: [f64; 4],
     /// Forces of the last solve, world frame, per foot.
     pub forces: [[f64; 3]; 4],
     /// Relaxation of the last solve.
@@ -193,11 +196,26 @@ impl ContactQp {
             eq_index,
             b,
             fz_min: cfg.fz_min,
+            fz_max: cfg.fz_max,
+            load_limit: [1.0; 4],
             forces: [[0.0; 3]; 4],
             delta: Vector6::zeros(),
             status: QpStatus::NotRun,
             iterations: 0,
         })
+    }
+
+    /// Limits each stance foot's normal force to `fraction × fz_max` (clamped to 0..1, at least
+    /// 1 N above `fz_min`) from the next solve on. A gait ramps it up after touch-down and down
+    /// before lift-off, so that the load moves between feet over a few ticks instead of in one.
+    pub fn set_load_limit(&mut self, fraction: [f64; 4]) {
+        self.load_limit = fraction.map(|f| {
+            if f.is_finite() {
+                f.clamp(0.0, 1.0)
+            } else {
+                1.0
+            }
+        });
     }
 
     /// Changes the solver's iteration limit (not for the control loop: it clones the settings).
@@ -253,6 +271,8 @@ impl ContactQp {
             for r in 1..5 {
                 self.b[base + r] = cone;
             }
+            let cap = self.fz_max * self.load_limit[foot];
+            self.b[base + 5] = cap.max(self.fz_min + 1.0);
         }
         // Updates cannot fail: the pattern and sizes are the ones the solver was built with,
         // and presolve and zero dropping are off.
