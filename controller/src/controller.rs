@@ -259,12 +259,12 @@ impl Controller {
         self.out.arm = false;
         self.out.wbic_valid = false;
 
-        if !state_is_finite(state) {
+        let finite = state_is_finite(state);
+        if !finite {
             self.trip(DampingReason::NonFiniteState);
         }
 
         // Kinematics, contact and estimation.
-        let finite = state_is_finite(state);
         if finite {
             self.legs.update(&state.q, &state.qd);
             let plan = self.contact_plan();

@@ -24,17 +24,7 @@ fn percentile(sorted: &[f64], p: f64) -> f64 {
 }
 
 fn main() {
-    if std::env::var("LOCOMAN_NETNS").as_deref() != Ok("1") {
-        // Multicast only inside a private network namespace: run again through netns.sh.
-        let exe = std::env::current_exe().unwrap();
-        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/netns.sh");
-        let status = std::process::Command::new(script)
-            .arg(exe)
-            .args(std::env::args().skip(1))
-            .status()
-            .expect("run scripts/netns.sh");
-        std::process::exit(status.code().unwrap_or(1));
-    }
+    locoman_tests::reexec_in_netns_unless_inside();
     let quick = !std::env::args().any(|a| a == "--bench");
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let out_dir = root.join("target/bench");

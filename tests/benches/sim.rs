@@ -66,16 +66,7 @@ fn hold(state: &robot_state_t, seq: i64) -> joint_command_t {
 }
 
 fn main() {
-    if std::env::var("LOCOMAN_NETNS").as_deref() != Ok("1") {
-        let exe = std::env::current_exe().unwrap();
-        let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/netns.sh");
-        let status = std::process::Command::new(script)
-            .arg(exe)
-            .args(std::env::args().skip(1))
-            .status()
-            .expect("run scripts/netns.sh");
-        std::process::exit(status.code().unwrap_or(1));
-    }
+    locoman_tests::reexec_in_netns_unless_inside();
     let quick = !std::env::args().any(|a| a == "--bench");
     let (steps, lockstep_s, realtime_s) = if quick {
         (500, 0.5, 0.2)
