@@ -64,8 +64,8 @@ pub struct FsmConfig {
     pub max_tilt: f64,
     /// Safety: consecutive ticks whose QP gave no forces before damping. Default 40 (0.1 s).
     pub max_qp_failures: u32,
-    /// Safety: a stance foot further than this from below its hip (trunk frame, horizontal)
-    /// ends locomotion (back to stance), m. Default 0.3.
+    /// Safety: a stance foot further than this from where it stands in the stand pose (trunk
+    /// frame, horizontal) ends locomotion (back to stance), m. Default 0.3.
     pub max_foot_offset: f64,
     /// Ticks after an ARM during which the robot side may still report PASSIVE. Default 20.
     pub arm_grace_ticks: u32,
@@ -238,9 +238,9 @@ impl FsmConfig {
             s,
             "fsm.max_foot_offset",
             self.max_foot_offset,
-            0.05,
+            0.02,
             1.0,
-            "0.05 ..= 1",
+            "0.02 ..= 1",
         )?;
         check(
             s,

@@ -76,6 +76,8 @@ pub struct Controller {
     name_pool: Vec<String>,
     out: Outputs,
     stand_pose: [f64; 18],
+    /// Foot centres in the stand pose, trunk frame.
+    nominal_feet: [Vector3<f64>; 4],
     static_stance: StaticStance,
     /// Per foot, how far its contact point has rolled since touch-down (world, m).
     roll: [Vector3<f64>; 4],
@@ -137,7 +139,7 @@ impl Controller {
         cfg.validate("controller configuration")
             .map_err(|e| SetupError::Wbic(WbicError::Setup(e.to_string())))?;
         let wbic = Wbic::new(desc, cfg.wbic.clone())?;
-        let legs = LegKinematics::new(desc)?;
+        let mut legs = LegKinematics::new(desc)?;
         let stand_pose = std::array::from_fn(|i| {
             if i < 12 {
                 cfg.fsm.stand_pose[i % 3]
@@ -145,6 +147,8 @@ impl Controller {
                 0.0
             }
         });
+        legs.update(&stand_pose, &[0.0; 18]);
+        let nominal_feet = legs.foot_position;
         let mut out = Outputs::default();
         out.wbic.task_names.reserve(MAX_TASKS);
         out.wbic.task_dims.reserve(MAX_TASKS);
@@ -185,6 +189,7 @@ impl Controller {
             name_pool: (0..MAX_TASKS).map(|_| String::with_capacity(32)).collect(),
             out,
             stand_pose,
+            nominal_feet,
             static_stance: StaticStance::new(desc)?,
             roll: [Vector3::zeros(); 4],
             cfg,
@@ -586,12 +591,12 @@ impl Controller {
                     },
                 });
                 let stance = self.gait.stance();
-                // Safety: a stance foot far from under its hip means the legs are losing the
-                // robot (a slip, a stumble): stop stepping and return to stance.
+                // Safety: a stance foot far from where it stands in the stand pose means the
+                // legs are losing the robot (a slip, a stumble): stop stepping, back to stance.
                 let max_offset = self.cfg.fsm.max_foot_offset;
                 let feet_ok = (0..4).all(|k| {
                     !stance[k]
-                        || (self.legs.foot_position[k] - self.legs.hips()[k])
+                        || (self.legs.foot_position[k] - self.nominal_feet[k])
                             .xy()
                             .norm()
                             <= max_offset
@@ -600,8 +605,9 @@ impl Controller {
                     l.stopping = true;
                     self.gait.request_stop();
                     self.last_error.clear();
-                    self.last_error
-                        .push_str("stance foot beyond fsm.max_foot_offset from its hip: stopping");
+                    self.last_error.push_str(
+                        "stance foot beyond fsm.max_foot_offset from its stand position: stopping",
+                    );
                 }
                 for (k, event) in events.iter().enumerate() {
                     let foot_world = est.position + R * self.legs.foot_position[k];

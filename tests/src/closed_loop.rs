@@ -93,6 +93,7 @@ impl ClosedLoop {
     /// Runs it to the end.
     pub fn run(&self) -> Outcome {
         let done = Arc::new(AtomicBool::new(false));
+        let self_stop = Arc::new(AtomicBool::new(false));
 
         // Recorder: every channel into the log, stamped with receive order.
         let recorder = {
@@ -137,7 +138,19 @@ impl ClosedLoop {
             );
             let ready = Arc::new(AtomicBool::new(false));
             let r = ready.clone();
+            let robot_stop = self_stop.clone();
             let h = thread::spawn(move || {
+                // A panicking controller stops the robot side too (it would otherwise wait out
+                // every answer timeout), then the panic reaches the test through `join`.
+                struct StopOnPanic(Arc<AtomicBool>);
+                impl Drop for StopOnPanic {
+                    fn drop(&mut self) {
+                        if thread::panicking() {
+                            self.0.store(true, Ordering::Relaxed);
+                        }
+                    }
+                }
+                let _guard = StopOnPanic(robot_stop);
                 let lcm = Lcm::new(Some(&url)).expect("controller LCM");
                 let mut all = Vec::new();
                 for (i, run) in runs.iter().enumerate() {
@@ -191,9 +204,8 @@ impl ClosedLoop {
             }),
             ..NodeConfig::default()
         };
-        let stop = AtomicBool::new(false);
         let (robot, _) =
-            node::run(&mut backend, runtime, &lcm, &config, &stop).expect("robot side");
+            node::run(&mut backend, runtime, &lcm, &config, &self_stop).expect("robot side");
         done.store(true, Ordering::Relaxed);
         let controllers = controllers.join().expect("controller thread");
         recorder.join().expect("recorder thread");

@@ -407,3 +407,41 @@ fn a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_ref
         assert_eq!(last.fsm_state, controller_status_t::FSM_STANCE);
     }
 }
+
+#[test]
+fn a_stance_foot_far_from_its_hip_stops_the_trot_and_returns_to_stance() {
+    if !lcm::netns::enter_or_reexec(
+        "a_stance_foot_far_from_its_hip_stops_the_trot_and_returns_to_stance",
+    ) {
+        return;
+    }
+    // A limit the trot itself exceeds: at 0.3 m/s the stance feet pass a few cm before and
+    // behind their stand positions.
+    let scenario = include_str!("../../controller/scenarios/trot.toml");
+    let mut run = ClosedLoop::new(&url(7782), scenario, 8.0, &log_path("foot-offset"));
+    run.controller.fsm.max_foot_offset = 0.03;
+    let o = run.run();
+    let t = timeline(&o);
+    let stopped = t
+        .statuses
+        .iter()
+        .find(|(_, s)| s.last_error.contains("max_foot_offset"))
+        .expect("the check fired");
+    let back = t
+        .statuses
+        .iter()
+        .skip_while(|(u, _)| *u <= stopped.0)
+        .find(|(_, s)| s.fsm_state == controller_status_t::FSM_STANCE)
+        .expect("back in stance");
+    println!(
+        "check fired at {:.2} s, stance from {:.2} s",
+        stopped.0 as f64 * 1e-6,
+        back.0 as f64 * 1e-6
+    );
+    let trotted = t
+        .statuses
+        .iter()
+        .any(|(u, s)| *u < stopped.0 && s.fsm_state == controller_status_t::FSM_LOCOMOTION);
+    assert!(trotted, "the check fired before the trot began");
+    no_fall(&o.report(NOMINAL));
+}
