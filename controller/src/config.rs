@@ -19,6 +19,7 @@ use serde::Deserialize;
 
 use crate::estimation::EstimatorConfig;
 use crate::gait::{CommandConfig, GaitConfig};
+use crate::range::Range;
 use crate::wbic::{ConfigError, WbicConfig};
 
 /// The whole file.
@@ -112,15 +113,6 @@ impl Default for OperatorConfig {
     }
 }
 
-fn out_of_range(source: &str, key: String, value: f64, range: &'static str) -> ConfigError {
-    ConfigError::OutOfRange {
-        source_name: source.to_owned(),
-        key,
-        value,
-        range,
-    }
-}
-
 fn check(
     source: &str,
     key: &str,
@@ -129,11 +121,7 @@ fn check(
     hi: f64,
     range: &'static str,
 ) -> Result<(), ConfigError> {
-    if value.is_finite() && (lo..=hi).contains(&value) {
-        Ok(())
-    } else {
-        Err(out_of_range(source, key.to_owned(), value, range))
-    }
+    crate::range::check(source, key, value, &Range::closed(lo, hi, range))
 }
 
 fn check_each(
@@ -144,10 +132,7 @@ fn check_each(
     hi: f64,
     range: &'static str,
 ) -> Result<(), ConfigError> {
-    for (i, &v) in values.iter().enumerate() {
-        check(source, &format!("{key}[{i}]"), v, lo, hi, range)?;
-    }
-    Ok(())
+    crate::range::check_each(source, key, values, &Range::closed(lo, hi, range))
 }
 
 impl FsmConfig {

@@ -27,6 +27,7 @@ pub mod fsm;
 pub mod gait;
 pub mod kinematics;
 pub mod process;
+mod range;
 pub mod scenario;
 pub mod wbic;
 

@@ -3,6 +3,7 @@
 
 use serde::Deserialize;
 
+use crate::range::Range;
 use crate::wbic::ConfigError;
 
 /// Whether the robot reports foot contact forces (`robot_state_t.foot_force`).
@@ -99,43 +100,6 @@ impl Default for EstimatorConfig {
     }
 }
 
-/// An allowed interval; NaN and ±inf are outside every one.
-struct Range {
-    lo: f64,
-    lo_open: bool,
-    hi: f64,
-    text: &'static str,
-}
-
-impl Range {
-    const fn closed(lo: f64, hi: f64, text: &'static str) -> Range {
-        Range {
-            lo,
-            lo_open: false,
-            hi,
-            text,
-        }
-    }
-
-    const fn open_low(lo: f64, hi: f64, text: &'static str) -> Range {
-        Range {
-            lo,
-            lo_open: true,
-            hi,
-            text,
-        }
-    }
-
-    fn contains(&self, x: f64) -> bool {
-        let above = if self.lo_open {
-            x > self.lo
-        } else {
-            x >= self.lo
-        };
-        x.is_finite() && above && x <= self.hi
-    }
-}
-
 impl EstimatorConfig {
     /// Checks every value against its allowed range (listed in the field docs); the first value
     /// outside gives [`ConfigError::OutOfRange`] naming `source_name` and the key
@@ -163,7 +127,11 @@ impl EstimatorConfig {
                 self.foot_radius,
                 Range::closed(0.0, 0.1, "0 ..= 0.1"),
             ),
-            ("max_dt", self.max_dt, Range::open_low(0.0, 1.0, "0 <..= 1")),
+            (
+                "max_dt",
+                self.max_dt,
+                Range::left_open(0.0, 1.0, "0 <..= 1"),
+            ),
             (
                 "position_process_noise",
                 self.position_process_noise,
@@ -172,27 +140,27 @@ impl EstimatorConfig {
             (
                 "accel_noise",
                 self.accel_noise,
-                Range::open_low(0.0, 100.0, "0 <..= 100"),
+                Range::left_open(0.0, 100.0, "0 <..= 100"),
             ),
             (
                 "foot_process_noise",
                 self.foot_process_noise,
-                Range::open_low(0.0, 10.0, "0 <..= 10"),
+                Range::left_open(0.0, 10.0, "0 <..= 10"),
             ),
             (
                 "foot_position_noise",
                 self.foot_position_noise,
-                Range::open_low(0.0, 1.0, "0 <..= 1"),
+                Range::left_open(0.0, 1.0, "0 <..= 1"),
             ),
             (
                 "foot_velocity_noise",
                 self.foot_velocity_noise,
-                Range::open_low(0.0, 10.0, "0 <..= 10"),
+                Range::left_open(0.0, 10.0, "0 <..= 10"),
             ),
             (
                 "foot_height_noise",
                 self.foot_height_noise,
-                Range::open_low(0.0, 1.0, "0 <..= 1"),
+                Range::left_open(0.0, 1.0, "0 <..= 1"),
             ),
             (
                 "swing_noise_scale",
@@ -202,7 +170,7 @@ impl EstimatorConfig {
             (
                 "stance_threshold",
                 self.stance_threshold,
-                Range::open_low(0.0, 1.0, "0 <..= 1"),
+                Range::left_open(0.0, 1.0, "0 <..= 1"),
             ),
             (
                 "contact_force_threshold",
@@ -212,7 +180,7 @@ impl EstimatorConfig {
             (
                 "contact_force_width",
                 self.contact_force_width,
-                Range::open_low(0.0, 500.0, "0 <..= 500"),
+                Range::left_open(0.0, 500.0, "0 <..= 500"),
             ),
             (
                 "contact_plan_weight",

@@ -4,7 +4,7 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
-use super::config::{check_each, Range};
+use crate::range::{check_each, Range};
 use crate::wbic::ConfigError;
 
 /// Limits of the tracked body velocity. Arrays are `[vx, vy, yaw rate]`: vx forward and vy

@@ -2,6 +2,7 @@
 
 use serde::Deserialize;
 
+use crate::range::{check, check_each, Range};
 use crate::wbic::ConfigError;
 
 /// Gravity used by the foothold heuristic's pendulum terms, m/s².
@@ -143,81 +144,5 @@ impl GaitConfig {
                 "0 ..= half the shorter of stance and swing",
             ),
         )
-    }
-}
-
-/// An allowed interval; NaN and ±inf are never inside. `text` uses the notation of
-/// [`ConfigError::OutOfRange`].
-#[derive(Debug, Clone, Copy)]
-pub(super) struct Range {
-    lo: f64,
-    hi: f64,
-    hi_open: bool,
-    lo_open: bool,
-    text: &'static str,
-}
-
-impl Range {
-    pub(super) const fn closed(lo: f64, hi: f64, text: &'static str) -> Range {
-        Range {
-            lo,
-            hi,
-            lo_open: false,
-            hi_open: false,
-            text,
-        }
-    }
-
-    pub(super) const fn right_open(lo: f64, hi: f64, text: &'static str) -> Range {
-        Range {
-            hi_open: true,
-            ..Range::closed(lo, hi, text)
-        }
-    }
-
-    pub(super) const fn left_open(lo: f64, hi: f64, text: &'static str) -> Range {
-        Range {
-            lo_open: true,
-            ..Range::closed(lo, hi, text)
-        }
-    }
-
-    fn contains(&self, x: f64) -> bool {
-        let above = if self.lo_open {
-            x > self.lo
-        } else {
-            x >= self.lo
-        };
-        let below = if self.hi_open {
-            x < self.hi
-        } else {
-            x <= self.hi
-        };
-        x.is_finite() && above && below
-    }
-}
-
-pub(super) fn check(source: &str, key: &str, value: f64, range: &Range) -> Result<(), ConfigError> {
-    if range.contains(value) {
-        Ok(())
-    } else {
-        Err(ConfigError::OutOfRange {
-            source_name: source.to_owned(),
-            key: key.to_owned(),
-            value,
-            range: range.text,
-        })
-    }
-}
-
-pub(super) fn check_each(
-    source: &str,
-    key: &str,
-    values: &[f64],
-    range: &Range,
-) -> Result<(), ConfigError> {
-    match values.iter().position(|&v| !range.contains(v)) {
-        None => Ok(()),
-        Some(i) => check(source, &format!("{key}[{i}]"), values[i], range),
     }
 }

@@ -39,6 +39,8 @@ use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
+use crate::range::Range;
+
 /// Operation modes of LocoMan (stance is the hub every other mode is entered from and left to).
 /// The WBIC gains differ per mode.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -548,42 +550,8 @@ fn push_key(s: &mut String, key: &str, value: &str, comment: &str, range: &Allow
     let _ = writeln!(s, "{key} = {value} # {comment}; allowed {}", range.text);
 }
 
-/// An allowed interval of a value; NaN and ±inf are never inside.
-#[derive(Debug, Clone, Copy)]
-struct Allowed {
-    lo: f64,
-    lo_open: bool,
-    hi: f64,
-    hi_open: bool,
-    /// The interval as shown in errors (notation: see [`ConfigError::OutOfRange`]).
-    text: &'static str,
-}
-
-impl Allowed {
-    const fn closed(lo: f64, hi: f64, text: &'static str) -> Allowed {
-        Allowed {
-            lo,
-            lo_open: false,
-            hi,
-            hi_open: false,
-            text,
-        }
-    }
-
-    fn contains(&self, x: f64) -> bool {
-        let above = if self.lo_open {
-            x > self.lo
-        } else {
-            x >= self.lo
-        };
-        let below = if self.hi_open {
-            x < self.hi
-        } else {
-            x <= self.hi
-        };
-        x.is_finite() && above && below
-    }
-}
+/// The allowed intervals below are [`Range`]s.
+type Allowed = Range;
 
 /// Task-space and posture gains (Table V, eq. (2)).
 const TASK_GAIN: Allowed = Allowed::closed(0.0, 10000.0, "0 ..= 10000");
