@@ -2,6 +2,7 @@
 //!
 //! ```toml
 //! [fsm]          # state machine, stand-up, safety checks        (FsmConfig)
+//! [righting]     # self-righting before a stand-up                (righting::RightingConfig)
 //! [operator]     # limits on operator input                       (OperatorConfig)
 //! [command]      # velocity command limits and ramps              (gait::CommandConfig)
 //! [gait]         # trot timing, swing height, footholds           (gait::GaitConfig)
@@ -20,6 +21,7 @@ use serde::Deserialize;
 use crate::estimation::EstimatorConfig;
 use crate::gait::{CommandConfig, GaitConfig};
 use crate::range::Range;
+use crate::righting::RightingConfig;
 use crate::wbic::{ConfigError, WbicConfig};
 
 /// The whole file.
@@ -27,6 +29,7 @@ use crate::wbic::{ConfigError, WbicConfig};
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {
     pub fsm: FsmConfig,
+    pub righting: RightingConfig,
     pub operator: OperatorConfig,
     pub command: CommandConfig,
     pub gait: GaitConfig,
@@ -282,6 +285,7 @@ impl ControllerConfig {
     /// Checks every part; WBIC keys are reported with their `wbic.` prefix.
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
         self.fsm.validate(s)?;
+        self.righting.validate(s)?;
         self.operator.validate(s)?;
         self.command.validate(s)?;
         self.gait.validate(s)?;
@@ -334,6 +338,10 @@ mod tests {
             (
                 "[wbic.qp]\nfriction_coefficient = -1",
                 "wbic.qp.friction_coefficient",
+            ),
+            (
+                "[[righting.keyframes]]\nduration = 0.5\nright = [0, 0, -1]\nleft = [0, 5, -1]",
+                "righting.keyframes[0].left[1]",
             ),
         ] {
             match ControllerConfig::from_toml_str(text, "t.toml") {

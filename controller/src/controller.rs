@@ -9,7 +9,7 @@ use locoman_types::locoman::{
     controller_status_t, estimator_state_t, joint_command_t, robot_state_t, user_command_t,
     wbic_debug_t,
 };
-use nalgebra::{Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{Quaternion, Rotation3, UnitQuaternion, Vector3};
 
 use crate::config::ControllerConfig;
 use crate::estimation::{
@@ -20,6 +20,7 @@ use crate::fsm::{
 };
 use crate::gait::{raibert_foothold, swing_reference, CommandShaper, GaitScheduler, LegPhase};
 use crate::kinematics::LegKinematics;
+use crate::righting::{tilt, Progress, Righting};
 use crate::wbic::{
     Arm, Leg, OperationMode, QpStatus, Task, TaskKind, TaskTarget, Wbic, WbicError, WbicInput,
     MAX_TASKS,
@@ -126,6 +127,17 @@ impl StaticStance {
         }
         tau
     }
+}
+
+/// The trunk orientation the IMU reports (body to world).
+fn imu_orientation(state: &robot_state_t) -> UnitQuaternion<f64> {
+    let q = state.imu_quat;
+    UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+/// The twelve leg joints of an 18-joint array.
+fn legs_of(q: &[f64; 18]) -> [f64; 12] {
+    std::array::from_fn(|i| q[i])
 }
 
 fn smoothstep(s: f64) -> (f64, f64) {
@@ -276,12 +288,7 @@ impl Controller {
             let contact = self.contact.update(plan, state.foot_force);
             let input = EstimatorInput {
                 dt,
-                imu_quat: UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
-                    state.imu_quat[0],
-                    state.imu_quat[1],
-                    state.imu_quat[2],
-                    state.imu_quat[3],
-                )),
+                imu_quat: imu_orientation(state),
                 gyro: Vector3::from(state.imu_gyro),
                 acc: Vector3::from(state.imu_acc),
                 foot_position: [Vector3::zeros(); 4],
@@ -384,10 +391,15 @@ impl Controller {
             }
             (FsmState::Passive | FsmState::Damping(_), _) => {
                 // Stand up first; a locomotion request stays pending until stance.
+                let quat = imu_orientation(state);
+                let righting = (tilt(&quat) > self.cfg.righting.tilt)
+                    .then(|| Righting::start(&self.cfg.righting, &legs_of(&state.q), &quat, 1));
                 self.state = FsmState::StandUp(StandUp {
                     t: 0.0,
                     q0: state.q,
                     ticks: 0,
+                    attempts: righting.as_ref().map_or(0, |r| r.attempt),
+                    righting,
                 });
                 self.kf_ready = false;
                 self.out.arm = true;
@@ -452,8 +464,41 @@ impl Controller {
                 crate::passive_command(state, &mut self.out.command);
             }
             FsmState::StandUp(s) => {
-                s.t += dt;
                 s.ticks = s.ticks.saturating_add(1);
+                let quat = imu_orientation(state);
+                let rc = &self.cfg.righting;
+                // Fallen over during the rise: right the trunk first.
+                if s.righting.is_none() && tilt(&quat) > self.cfg.fsm.max_tilt {
+                    if s.attempts >= rc.attempts {
+                        self.trip(DampingReason::RightingFailed);
+                        crate::passive_command(state, &mut self.out.command);
+                        return;
+                    }
+                    s.attempts += 1;
+                    s.righting = Some(Righting::start(rc, &legs_of(&state.q), &quat, s.attempts));
+                }
+                if let Some(r) = &mut s.righting {
+                    match r.step(rc, &quat, dt) {
+                        Progress::Moving => {
+                            s.attempts = r.attempt;
+                            let r = r.clone();
+                            self.righting_command(&r);
+                            return;
+                        }
+                        Progress::Upright => {
+                            s.attempts = r.attempt;
+                            s.righting = None;
+                            s.t = 0.0;
+                            s.q0 = state.q;
+                        }
+                        Progress::GaveUp => {
+                            self.trip(DampingReason::RightingFailed);
+                            crate::passive_command(state, &mut self.out.command);
+                            return;
+                        }
+                    }
+                }
+                s.t += dt;
                 let f = &self.cfg.fsm;
                 let done = s.t >= f.stand_up_duration + f.stand_up_settle && self.kf_ready;
                 let s = s.clone();
@@ -495,6 +540,31 @@ impl Controller {
         for (t, ff) in cmd.tau_ff.iter_mut().zip(tau) {
             *t = a * ff;
         }
+        cmd.gripper_q_des = [0.0; 2];
+        cmd.enable = true;
+    }
+
+    /// The self-righting's command: leg joint PD to the righting's targets (no feed-forward,
+    /// zero desired velocity), the arms holding their stowed angles as in the stand-up.
+    fn righting_command(&mut self, r: &Righting) {
+        let rc = &self.cfg.righting;
+        let targets = r.targets(rc);
+        let g = self.cfg.wbic.mode(OperationMode::Stance);
+        let cmd = &mut self.out.command;
+        #[allow(clippy::needless_range_loop)] // one index across five arrays
+        for i in 0..18 {
+            if i < 12 {
+                cmd.q_des[i] = targets[i];
+                cmd.kp[i] = rc.kp[i % 3];
+                cmd.kd[i] = rc.kd[i % 3];
+            } else {
+                cmd.q_des[i] = self.stand_pose[i];
+                cmd.kp[i] = g.arm_kp[(i - 12) % 3];
+                cmd.kd[i] = g.arm_kd[(i - 12) % 3];
+            }
+        }
+        cmd.qd_des = [0.0; 18];
+        cmd.tau_ff = [0.0; 18];
         cmd.gripper_q_des = [0.0; 2];
         cmd.enable = true;
     }
@@ -718,6 +788,8 @@ impl Controller {
                     t: f64::INFINITY,
                     q0: self.stand_pose,
                     ticks: u32::MAX,
+                    righting: None,
+                    attempts: 0,
                 };
                 let wbic_cmd = self.out.command.clone();
                 self.stand_up_command(&hold, state);

@@ -7,15 +7,20 @@
 //!     │  └── robot side not ARMED ┴── any state ──────────   finishes its swings first  │
 //!     │                                                                                 │
 //!     └──── passive request ─── DAMPING ◄── safety check failed (tilt, non-finite values,
-//!                                  │        QP failing, WBIC error) from any active state
+//!                                  │        QP failing, WBIC error, righting failed)
 //!                                  └──── stance request: stand up again
 //! ```
+//!
+//! STAND_UP starts with a self-righting when the trunk is not upright (on its back or side)
+//! and returns to it when the trunk falls over during the rise ([`crate::righting`]).
 //!
 //! Every transition between operating modes passes through stance. Manipulation modes will be
 //! further states next to LOCOMOTION, entered from and left to STANCE the same way.
 
 use locoman_types::locoman::{controller_status_t, user_command_t};
 use nalgebra::Vector3;
+
+use crate::righting::Righting;
 
 /// Why the controller damps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -30,6 +35,8 @@ pub enum DampingReason {
     WbicError,
     /// The QP gave no forces for `fsm.max_qp_failures` ticks in a row.
     QpFailing,
+    /// The stand-up could not right the trunk in `righting.attempts` attempts.
+    RightingFailed,
 }
 
 impl DampingReason {
@@ -40,19 +47,27 @@ impl DampingReason {
             DampingReason::NonFiniteEstimate => "non-finite state estimate: damping",
             DampingReason::WbicError => "whole-body controller refused the tick: damping",
             DampingReason::QpFailing => "contact-force QP failing: damping",
+            DampingReason::RightingFailed => {
+                "trunk still not upright after righting.attempts self-righting attempts: damping"
+            }
         }
     }
 }
 
-/// Stand-up: joint-space interpolation from the pose at entry to the stand pose.
+/// Stand-up: joint-space interpolation from the pose at entry to the stand pose, after a
+/// self-righting when the trunk is not upright ([`crate::righting`]).
 #[derive(Debug, Clone, PartialEq)]
 pub struct StandUp {
-    /// Time since entry, s.
+    /// Time since the rise began, s (0 while righting).
     pub t: f64,
-    /// Joint angles at entry.
+    /// Joint angles where the rise began.
     pub q0: [f64; 18],
     /// Ticks since the ARM was sent.
     pub ticks: u32,
+    /// The self-righting in progress, if any.
+    pub righting: Option<Righting>,
+    /// Self-righting attempts used so far.
+    pub attempts: u32,
 }
 
 /// Stance on four feet; the torso moves to its target at a bounded speed.
@@ -86,6 +101,8 @@ pub struct Locomotion {
 }
 
 /// The controller's state.
+// Held by value: boxing the stand-up would allocate at every transition into it.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq)]
 pub enum FsmState {
     /// No torque: the robot side damps (or stays passive).

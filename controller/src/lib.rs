@@ -2,10 +2,11 @@
 //! with exactly one `joint_command_t` on `LOCOMAN_COMMAND`. It has no timer of its own, so the
 //! same code runs in lockstep simulation, in real time and on the robot.
 //!
-//! The whole-body impulse controller is [`wbic`]. Estimation, the state machine and the gait
-//! come in later; today the process knows one behaviour, [`passive_command`] (MIT's passive
-//! state: no torque, robot-side damping), and the bookkeeping every answer needs
-//! ([`Answerer`]).
+//! [`Controller`] is one tick: estimation ([`estimation`]), the state machine ([`fsm`]; its
+//! stand-up starts with [`righting`] when the trunk is not upright), the trot ([`gait`]) and
+//! the whole-body impulse controller ([`wbic`]). [`process`] is the LCM loop around it, and
+//! [`config`] its one TOML file. Every answer is numbered by an [`Answerer`]; the passive
+//! behaviour is [`passive_command`] (no torque, robot-side damping).
 //!
 //! ```
 //! use locoman_controller::{Answerer, passive_command};
@@ -28,6 +29,7 @@ pub mod gait;
 pub mod kinematics;
 pub mod process;
 mod range;
+pub mod righting;
 pub mod scenario;
 pub mod wbic;
 

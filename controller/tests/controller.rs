@@ -97,3 +97,61 @@ fn a_non_finite_robot_state_sends_the_controller_to_damping() {
     );
     assert_eq!(out.status.safety_trips, 1);
 }
+
+/// A robot lying on its back (IMU rolled 180°) that never comes upright, armed.
+fn on_its_back(seq: i64) -> robot_state_t {
+    robot_state_t {
+        imu_quat: [0.0, 1.0, 0.0, 0.0],
+        imu_acc: [0.0, 0.0, -9.81],
+        mode: robot_state_t::MODE_ARMED,
+        ..lying_state(seq)
+    }
+}
+
+#[test]
+fn a_stand_up_on_its_back_rights_the_trunk_first_and_damps_when_it_stays_tipped() {
+    let cfg = ControllerConfig::default();
+    let r = cfg.righting.clone();
+    let mut c = Controller::new(&Description::locoman(), cfg).unwrap();
+    c.tick(&on_its_back(0));
+    c.handle_user(&user_command_t {
+        mode_request: user_command_t::MODE_STANCE,
+        ..Default::default()
+    });
+    let out = c.tick(&on_its_back(1));
+    assert_eq!(out.status.fsm_state, controller_status_t::FSM_STAND_UP);
+    // The righting's gains and no feed-forward, not the stand-up's.
+    assert_eq!(&out.command.kp[..3], &r.kp);
+    assert_eq!(out.command.tau_ff, [0.0; 18]);
+    assert!(out.command.enable);
+    // Each attempt folds, rolls, folds back and settles; the trunk never comes up.
+    let roll: f64 = r.keyframes.iter().map(|k| k.duration).sum();
+    let attempt = 2.0 * r.fold_time + roll + r.settle_time;
+    let ticks = (r.attempts as f64 * attempt / 0.0025).ceil() as i64;
+    let mut seq = 2;
+    while seq < ticks {
+        let out = c.tick(&on_its_back(seq));
+        assert_eq!(
+            out.status.fsm_state,
+            controller_status_t::FSM_STAND_UP,
+            "gave up early, at tick {seq} of {ticks}"
+        );
+        seq += 1;
+    }
+    let mut last = None;
+    for _ in 0..10 {
+        let out = c.tick(&on_its_back(seq));
+        seq += 1;
+        if out.status.fsm_state == controller_status_t::FSM_DAMPING {
+            last = Some(out.clone());
+            break;
+        }
+    }
+    let out = last.expect("damping once every attempt is used");
+    assert!(
+        out.status.last_error.contains("self-righting"),
+        "{}",
+        out.status.last_error
+    );
+    assert!(!out.command.enable);
+}

@@ -121,9 +121,13 @@ impl MujocoBackend {
     /// filled with the new state, so a reset run repeats exactly.
     pub fn reset(&mut self, pose: InitialPose) {
         self.data.reset();
+        let orientation = match pose {
+            InitialPose::OnBack => [0.0, 1.0, 0.0, 0.0],
+            InitialPose::Lying | InitialPose::Standing => [1.0, 0.0, 0.0, 0.0],
+        };
         self.set_state(
             [0.0; 3],
-            [1.0, 0.0, 0.0, 0.0],
+            orientation,
             &pose_joints(pose),
             &[0.0; NUM_JOINTS],
         );

@@ -53,6 +53,9 @@ pub enum InitialPose {
     /// Go1 stand pose ([`STAND_LEG`]), arms stowed, base level at the height where the feet
     /// touch the floor.
     Standing,
+    /// On its back: legs folded ([`LYING_LEG`]), arms stowed, the trunk rolled 180° and
+    /// resting on the floor (as after a fall; for the self-righting).
+    OnBack,
 }
 
 /// Gaussian sensor noise, standard deviations (0 = off). Deterministic: the same seed gives
@@ -268,7 +271,7 @@ fn per_joint(leg: [f64; 3], arm: f64) -> [f64; locoman_robot::NUM_JOINTS] {
 /// and left legs.
 pub fn pose_joints(pose: InitialPose) -> [f64; locoman_robot::NUM_JOINTS] {
     let leg = match pose {
-        InitialPose::Lying => LYING_LEG,
+        InitialPose::Lying | InitialPose::OnBack => LYING_LEG,
         InitialPose::Standing => STAND_LEG,
     };
     let mut q = per_joint(leg, 0.0);

@@ -13,17 +13,17 @@ use locoman_robot::runtime::{Runtime, RuntimeConfig};
 use locoman_sim::{InitialPose, MujocoBackend, SimConfig};
 
 const USAGE: &str = "\
-usage: locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose lying|standing]
+usage: locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose POSE]
                    [--lcm-url URL] [--config SIM.toml] [--answer-timeout-ms MS]
                    [--drop-commands P]
-       locoman-sim --snapshot FILE.png [--pose lying|standing] [--config SIM.toml]
+       locoman-sim --snapshot FILE.png [--pose POSE] [--config SIM.toml]
 
   --lockstep           after publishing state k, wait for the command answering k, then advance
                        one control period (2.5 ms) of physics: deterministic, as fast as the
                        peer answers (default)
   --realtime           pace the 2 kHz servo loop to the wall clock; overruns are reported
   --duration SECONDS   simulated time to run (default: until killed)
-  --pose POSE          initial pose: lying (default) or standing
+  --pose POSE          initial pose: lying (default), standing, or on_back (for self-righting)
   --lcm-url URL        LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)
   --config FILE        simulation settings (TOML, keys of locoman_sim::SimConfig)
   --answer-timeout-ms  lockstep: wall time to wait for an answer before advancing (default 100);
@@ -80,7 +80,8 @@ fn parse_args() -> Result<Option<Args>> {
                 a.pose = match value("--pose")?.as_str() {
                     "lying" => InitialPose::Lying,
                     "standing" => InitialPose::Standing,
-                    other => bail!("--pose must be lying or standing, not {other:?}"),
+                    "on_back" => InitialPose::OnBack,
+                    other => bail!("--pose must be lying, standing or on_back, not {other:?}"),
                 }
             }
             "--lcm-url" => a.url = Some(value("--lcm-url")?),

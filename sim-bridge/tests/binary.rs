@@ -69,7 +69,7 @@ fn bad_arguments_are_refused_with_a_reason() {
     for (args, needle) in [
         (
             &["--pose", "sitting"][..],
-            "--pose must be lying or standing",
+            "--pose must be lying, standing or on_back",
         ),
         (
             &["--duration", "-1"][..],

@@ -1,8 +1,10 @@
-//! A controller tick allocates nothing after warm-up, through stand-up, stance and trotting:
-//! the robot states and operator commands of a closed-loop MuJoCo run are replayed into a fresh
-//! controller, counting this thread's allocations around every tick.
+//! A controller tick allocates nothing after warm-up, through self-righting, stand-up, stance
+//! and trotting: the robot states and operator commands of a closed-loop MuJoCo run (the robot
+//! starting on its back) are replayed into a fresh controller, counting this thread's
+//! allocations around every tick.
 
 use lcm::log::Reader;
+use locoman_controller::fsm::FsmState;
 use locoman_controller::Controller;
 use locoman_description::Description;
 use locoman_tests::closed_loop::{sim_controller_config, ClosedLoop};
@@ -20,14 +22,17 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let log = dir.join("controller-no-alloc.lcmlog");
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
-                    [[step]]\nat = 3\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
-                    [[step]]\nat = 7\nmode = \"stance\"\n[[step]]\nat = 9\n";
-    ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 9.0, &log).run();
+                    [[step]]\nat = 7\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
+                    [[step]]\nat = 11\nmode = \"stance\"\n[[step]]\nat = 13\n";
+    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 13.0, &log);
+    run.sim.initial_pose = locoman_sim::InitialPose::OnBack;
+    run.run();
 
     let mut controller = Controller::new(&Description::locoman(), sim_controller_config()).unwrap();
     let mut reader = Reader::open(&log).unwrap();
     let (mut ticks, mut counted, mut allocations) = (0u64, 0u64, 0usize);
     let mut seen = [false; 4];
+    let mut righted_after_warm_up = 0u64;
     while let Some(ev) = reader.read_event().unwrap() {
         if ev.channel == channels::USER {
             let u: user_command_t = ev.decode().unwrap();
@@ -38,6 +43,11 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
             let out = controller.tick(&s);
             let fsm = out.status.fsm_state;
             let after = alloc_count::allocations();
+            if ticks >= 400
+                && matches!(controller.state(), FsmState::StandUp(u) if u.righting.is_some())
+            {
+                righted_after_warm_up += 1;
+            }
             ticks += 1;
             // Warm-up: the first second.
             if ticks > 400 {
@@ -64,7 +74,14 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
             }
         }
     }
-    println!("{counted} ticks counted after warm-up, {allocations} allocations");
+    println!(
+        "{counted} ticks counted after warm-up ({righted_after_warm_up} of them righting), \
+         {allocations} allocations"
+    );
+    assert!(
+        righted_after_warm_up > 200,
+        "the replay rights the robot after the warm-up"
+    );
     assert!(
         seen[0] && seen[1] && seen[2],
         "replay went through stand-up, stance, locomotion: {seen:?}"

@@ -364,9 +364,15 @@ fn a_controller_killed_in_stance_leaves_the_robot_damping_and_a_restarted_one_st
     );
     let r = o.report(NOMINAL);
     print("kill in stance and restart", &r);
-    let s = r.stance.last().expect("the final stance");
+    holds_final_stance(&r, back);
+}
+
+/// The final stance of a run started after `after` (µs): height within 1 cm of nominal,
+/// roll and pitch within 2°.
+fn holds_final_stance(r: &Report, after: i64) {
+    let s = r.stance.last().expect("a final stance");
     assert!(
-        s.start_s * 1e6 >= back as f64 - 1.0,
+        s.start_s * 1e6 >= after as f64 - 1.0,
         "the last stance is the restarted one"
     );
     assert!(
@@ -378,34 +384,63 @@ fn a_controller_killed_in_stance_leaves_the_robot_damping_and_a_restarted_one_st
 }
 
 #[test]
-fn a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_refuses_a_tipped_robot(
+fn a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_rights_and_stands_it_up(
 ) {
     if !lcm::netns::enter_or_reexec(
-        "a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_refuses_a_tipped_robot",
+        "a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_rights_and_stands_it_up",
     ) {
         return;
     }
-    // Killed 7 s in, mid-trot. With two feet in the air the damped robot collapses onto its
-    // side (about 45° of roll). The stand-up cannot right it from there: the new controller
-    // arms, stands up, and its tilt check sends it to damping rather than balancing on a
-    // tipped robot. (Self-righting is not implemented.)
+    // Killed 7 s in, mid-trot. With two feet in the air the damped robot collapses and rolls
+    // over; the new controller starts while it falls, so its stand-up begins with the
+    // self-righting, then rises and holds stance.
     let trot = include_str!("../../controller/scenarios/trot.toml");
-    let o = kill_and_restart(7778, "kill-trot", trot, 2800, 14.0);
+    let o = kill_and_restart(7778, "kill-trot", trot, 2800, 16.0);
     let t = timeline(&o);
     let (_, rearmed) = damping_and_rearm(&t, 2800);
     let r = o.report(NOMINAL);
     print("kill mid-trot and restart", &r);
-    let after: Vec<_> = t.statuses.iter().filter(|(u, _)| *u > rearmed).collect();
-    assert!(after
+    let fall = r.fall.as_ref().expect("the damped robot falls over");
+    println!("fell at {:.2} s: {}", fall.time_s, fall.reason);
+    let back = t
+        .statuses
         .iter()
-        .any(|(_, s)| s.fsm_state == controller_status_t::FSM_STAND_UP));
-    let (_, last) = after.last().unwrap();
-    if r.fall.is_some() {
-        assert_eq!(last.fsm_state, controller_status_t::FSM_DAMPING);
-        assert!(last.last_error.contains("tilt"), "{}", last.last_error);
-    } else {
-        assert_eq!(last.fsm_state, controller_status_t::FSM_STANCE);
+        .find(|(u, s)| *u > rearmed && s.fsm_state == controller_status_t::FSM_STANCE)
+        .expect("back in stance")
+        .0;
+    println!(
+        "in stance {:.2} s after re-arming",
+        (back - rearmed) as f64 * 1e-6
+    );
+    holds_final_stance(&r, back);
+    assert!(
+        t.statuses
+            .iter()
+            .all(|(u, s)| *u <= rearmed || s.fsm_state != controller_status_t::FSM_DAMPING),
+        "the restarted controller damped"
+    );
+}
+
+#[test]
+fn lying_on_its_back_the_robot_rights_itself_and_stands_up() {
+    if !lcm::netns::enter_or_reexec("lying_on_its_back_the_robot_rights_itself_and_stands_up") {
+        return;
     }
+    let stance = "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 1\n";
+    let mut run = ClosedLoop::new(&url(7783), stance, 9.0, &log_path("on-back"));
+    run.sim.initial_pose = locoman_sim::InitialPose::OnBack;
+    let o = run.run();
+    let t = timeline(&o);
+    let r = o.report(NOMINAL);
+    print("on its back, stand up", &r);
+    let back = t
+        .statuses
+        .iter()
+        .find(|(_, s)| s.fsm_state == controller_status_t::FSM_STANCE)
+        .expect("in stance")
+        .0;
+    println!("in stance {:.2} s after the request", back as f64 * 1e-6);
+    holds_final_stance(&r, back);
 }
 
 #[test]
