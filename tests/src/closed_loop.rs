@@ -58,6 +58,9 @@ pub struct ClosedLoop {
     pub command_drop: Option<f64>,
     /// Lockstep answer timeout (only matters while no controller answers).
     pub answer_timeout: Duration,
+    /// Pace the robot side to the wall clock instead of lockstep (as `locoman-sim --realtime`):
+    /// the controller must keep up, and late answers meet the watchdog. Default false.
+    pub realtime: bool,
     /// Where to write the log.
     pub log: PathBuf,
 }
@@ -86,6 +89,7 @@ impl ClosedLoop {
             }],
             command_drop: None,
             answer_timeout: Duration::from_millis(100),
+            realtime: false,
             log: log.to_owned(),
         }
     }
@@ -194,8 +198,12 @@ impl ClosedLoop {
         )
         .unwrap();
         let config = NodeConfig {
-            pacing: Pacing::Lockstep {
-                answer_timeout: self.answer_timeout,
+            pacing: if self.realtime {
+                Pacing::Realtime
+            } else {
+                Pacing::Lockstep {
+                    answer_timeout: self.answer_timeout,
+                }
             },
             duration_us: Some((self.duration_s * 1e6).round() as i64),
             command_drop: self.command_drop.map(|probability| CommandDrop {

@@ -444,6 +444,56 @@ fn lying_on_its_back_the_robot_rights_itself_and_stands_up() {
 }
 
 #[test]
+fn in_real_time_the_controller_keeps_up_stands_and_trots_without_a_watchdog_trip() {
+    if !lcm::netns::enter_or_reexec(
+        "in_real_time_the_controller_keeps_up_stands_and_trots_without_a_watchdog_trip",
+    ) {
+        return;
+    }
+    // The robot side paced by the wall clock (2 kHz servo, 400 Hz states), as
+    // `scripts/run-sim.sh --realtime` and the robot run it: nobody waits for the controller.
+    let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
+                    [[step]]\nat = 3\nmode = \"locomotion\"\nvelocity = [0.2, 0, 0]\n\
+                    [[step]]\nat = 6\nmode = \"stance\"\n[[step]]\nat = 8\n";
+    let mut run = ClosedLoop::new(&url(7784), scenario, 8.0, &log_path("realtime"));
+    run.realtime = true;
+    let o = run.run();
+    let t = timeline(&o);
+    let r = o.report(NOMINAL);
+    print("real time: stand, trot, stand", &r);
+    println!(
+        "servo ticks {}, overruns {}, wall {:.2} s for {:.2} s",
+        o.robot.servo_ticks,
+        o.robot.overruns,
+        o.robot.wall.as_secs_f64(),
+        o.robot.end_time_us as f64 * 1e-6
+    );
+    no_fall(&r);
+    let armed_at = t
+        .robot_modes
+        .iter()
+        .find(|(_, m)| *m == robot_state_t::MODE_ARMED)
+        .expect("armed")
+        .0;
+    assert!(
+        t.robot_modes
+            .iter()
+            .filter(|(u, _)| *u > armed_at)
+            .all(|(_, m)| *m == robot_state_t::MODE_ARMED),
+        "the watchdog tripped"
+    );
+    assert!(
+        t.statuses
+            .iter()
+            .any(|(_, s)| s.fsm_state == controller_status_t::FSM_LOCOMOTION),
+        "never trotted"
+    );
+    let answered: u64 = o.controllers.iter().map(|c| c.answered).sum();
+    println!("{answered} of {} states answered", o.robot.states_published);
+    assert!(answered * 100 >= o.robot.states_published * 99);
+}
+
+#[test]
 fn a_stance_foot_far_from_its_hip_stops_the_trot_and_returns_to_stance() {
     if !lcm::netns::enter_or_reexec(
         "a_stance_foot_far_from_its_hip_stops_the_trot_and_returns_to_stance",
