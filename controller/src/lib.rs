@@ -26,6 +26,7 @@ pub mod controller;
 pub mod estimation;
 pub mod fsm;
 pub mod gait;
+pub mod gamepad;
 pub mod kinematics;
 pub mod process;
 mod range;

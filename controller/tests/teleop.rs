@@ -1,11 +1,13 @@
 //! Runs the built `locoman-teleop`: scenario replay against a robot clock published here, the
-//! keyboard mode driven through a pseudo-terminal, and the command line. The LCM tests run in
+//! keyboard mode driven through a pseudo-terminal, the gamepad mode fed recorded evdev events
+//! through a FIFO, and the command line. The LCM tests run in
 //! private network namespaces (`lcm::netns`) on their own port, so they never touch a real
 //! network or a running stack.
 
 use std::fs::File;
 use std::io::{Read, Write};
 use std::os::fd::{AsRawFd, FromRawFd, OwnedFd};
+use std::os::unix::fs::OpenOptionsExt;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::sync::mpsc;
 use std::thread::{self, JoinHandle};
@@ -22,6 +24,7 @@ const URL_INTERRUPTED: &str = "udpm://239.255.76.67:7762?ttl=0";
 const URL_KEYS: &str = "udpm://239.255.76.67:7763?ttl=0";
 const URL_SIGTERM: &str = "udpm://239.255.76.67:7764?ttl=0";
 const URL_QUIT_KEYS: &str = "udpm://239.255.76.67:7765?ttl=0";
+const URL_GAMEPAD: &str = "udpm://239.255.76.67:7766?ttl=0";
 const BIN: &str = env!("CARGO_BIN_EXE_locoman-teleop");
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -553,6 +556,249 @@ fn ctrl_c_and_esc_quit_like_x() {
 }
 
 // ------------------------------------------------------------------------------------------
+// Gamepad mode, fed through a FIFO
+
+use locoman_controller::gamepad::{
+    InputEvent, ABS_HAT0X, ABS_HAT0Y, ABS_RX, ABS_Y, BTN_EAST, BTN_NORTH, BTN_SOUTH, EV_ABS,
+    EV_KEY, EV_SYN, SYN_REPORT,
+};
+
+/// Recorded events: each group is one frame, ended by SYN_REPORT.
+fn frame(events: &[(u16, u16, i32)]) -> Vec<u8> {
+    let mut out: Vec<u8> = Vec::new();
+    for &(kind, code, value) in events {
+        out.extend(InputEvent::new(kind, code, value).to_bytes());
+    }
+    out.extend(InputEvent::new(EV_SYN, SYN_REPORT, 0).to_bytes());
+    out
+}
+
+#[test]
+fn gamepad_events_become_commands_and_closing_the_device_stops() {
+    if !lcm::netns::enter_or_reexec("gamepad_events_become_commands_and_closing_the_device_stops") {
+        return;
+    }
+    let fifo = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("teleop-gamepad-{}.fifo", std::process::id()));
+    let _ = std::fs::remove_file(&fifo);
+    let c_path = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+    // SAFETY: a NUL-terminated path.
+    assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0, "mkfifo");
+
+    let lcm = Lcm::new(Some(URL_GAMEPAD)).unwrap();
+    let users = subscribe_users(&lcm);
+    // Limits that differ per axis and from the defaults: the stick must scale by them.
+    let mut child = Command::new(BIN)
+        .args(["--lcm-url", URL_GAMEPAD, "--max-velocity", "0.1,0.15,0.25"])
+        .arg("--gamepad")
+        .arg(&fifo)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = drain(child.stdout.take().unwrap());
+    let stderr = drain(child.stderr.take().unwrap());
+
+    // The write end opens only once the tool has the read end open (ENXIO until then).
+    let deadline = Instant::now() + WAIT;
+    let mut pad = loop {
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .custom_flags(libc::O_NONBLOCK)
+            .open(&fifo)
+        {
+            Ok(f) => break f,
+            Err(e) if e.raw_os_error() == Some(libc::ENXIO) => {}
+            Err(e) => panic!("open the FIFO for writing: {e}"),
+        }
+        if let Some(status) = child.try_wait().unwrap() {
+            panic!(
+                "locoman-teleop exited early ({status}): {}",
+                stderr.join().unwrap()
+            );
+        }
+        if Instant::now() > deadline {
+            kill_on_timeout(&mut child, "locoman-teleop never opened the FIFO");
+        }
+        thread::sleep(Duration::from_millis(5));
+    };
+
+    let mut log = Vec::new();
+    let wait_for = |child: &mut Child,
+                    log: &mut Vec<user_command_t>,
+                    what: &str,
+                    pred: &dyn Fn(&user_command_t) -> bool|
+     -> user_command_t {
+        let mut seen = log.len();
+        let deadline = Instant::now() + WAIT;
+        loop {
+            lcm.handle_timeout(Duration::from_millis(10)).unwrap();
+            log.extend(users.try_iter());
+            if let Some(m) = log[seen..].iter().find(|m| pred(m)) {
+                return m.clone();
+            }
+            seen = log.len();
+            if Instant::now() > deadline {
+                let last = log.last().cloned();
+                kill_on_timeout(
+                    child,
+                    &format!("no command with {what} within {WAIT:?}; last received {last:?}"),
+                );
+            }
+        }
+    };
+    let first = wait_for(&mut child, &mut log, "anything", &|_| true);
+    assert_eq!(
+        (first.mode_request, first.velocity, first.torso_offset),
+        (user_command_t::MODE_NONE, [0.0; 3], [0.0; 6])
+    );
+
+    // Left stick fully up and right stick fully left, the frame split mid-event across two
+    // writes: vx and yaw rate at their limits.
+    let sticks = frame(&[(EV_ABS, ABS_Y, -32768), (EV_ABS, ABS_RX, -32768)]);
+    pad.write_all(&sticks[..30]).unwrap();
+    thread::sleep(Duration::from_millis(120));
+    pad.write_all(&sticks[30..]).unwrap();
+    wait_for(
+        &mut child,
+        &mut log,
+        "vx and yaw rate at the limits",
+        &|m| m.velocity == [0.1, 0.0, 0.25],
+    );
+
+    // North (Y) press: one locomotion request, the velocity kept; held, then released.
+    pad.write_all(&frame(&[(EV_KEY, BTN_NORTH, 1)])).unwrap();
+    let loco = wait_for(&mut child, &mut log, "mode locomotion", &|m| {
+        m.mode_request == user_command_t::MODE_LOCOMOTION
+    });
+    assert_eq!(loco.velocity, [0.1, 0.0, 0.25]);
+    let after = wait_for(&mut child, &mut log, "the next message", &|m| {
+        m.seq == loco.seq + 1
+    });
+    assert_eq!(after.mode_request, user_command_t::MODE_NONE);
+    pad.write_all(&frame(&[(EV_KEY, BTN_NORTH, 0)])).unwrap();
+
+    // Left stick fully left, half down (vy positive, vx negative).
+    pad.write_all(&frame(&[(EV_ABS, 0, -32768), (EV_ABS, ABS_Y, 16384)]))
+        .unwrap();
+    let v = wait_for(&mut child, &mut log, "vy at +limit and vx back", &|m| {
+        m.velocity[1] == 0.15 && m.velocity[0] < 0.0
+    });
+    assert!(
+        (v.velocity[0] + 0.1 * (16384.5 / 32767.5 - 0.1) / 0.9).abs() < 1e-6,
+        "{v:?}"
+    );
+
+    // South (A): stance, which zeroes the velocity even though the stick is still deflected.
+    pad.write_all(&frame(&[(EV_KEY, BTN_SOUTH, 1)])).unwrap();
+    pad.write_all(&frame(&[(EV_KEY, BTN_SOUTH, 0)])).unwrap();
+    let stance = wait_for(&mut child, &mut log, "mode stance", &|m| {
+        m.mode_request == user_command_t::MODE_STANCE
+    });
+    assert_eq!(stance.velocity, [0.0; 3]);
+
+    // D-pad: up twice (+x), right once (-y), each press one step.
+    for hat in [
+        (ABS_HAT0Y, -1),
+        (ABS_HAT0Y, 0),
+        (ABS_HAT0Y, -1),
+        (ABS_HAT0Y, 0),
+        (ABS_HAT0X, 1),
+    ] {
+        pad.write_all(&frame(&[(EV_ABS, hat.0, hat.1)])).unwrap();
+    }
+    wait_for(&mut child, &mut log, "torso offsets from the d-pad", &|m| {
+        m.torso_offset == [0.02, -0.01, 0.0, 0.0, 0.0, 0.0]
+    });
+
+    // East (B): passive.
+    pad.write_all(&frame(&[(EV_KEY, BTN_EAST, 1)])).unwrap();
+    wait_for(&mut child, &mut log, "mode passive", &|m| {
+        m.mode_request == user_command_t::MODE_PASSIVE
+    });
+
+    // Closing the write end is the device going away: zero velocity, then exit.
+    pad.write_all(&frame(&[(EV_ABS, ABS_Y, -32768)])).unwrap();
+    wait_for(&mut child, &mut log, "vx again", &|m| m.velocity[0] == 0.1);
+    drop(pad);
+    let deadline = Instant::now() + WAIT;
+    let status = loop {
+        collect(&lcm, &users, &mut log);
+        if let Some(status) = child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            kill_on_timeout(
+                &mut child,
+                "locoman-teleop did not stop when the FIFO closed",
+            );
+        }
+        thread::sleep(Duration::from_millis(5));
+    };
+    let settle = Instant::now() + Duration::from_millis(200);
+    while Instant::now() < settle {
+        collect(&lcm, &users, &mut log);
+        thread::sleep(Duration::from_millis(5));
+    }
+    let (stdout, stderr) = (stdout.join().unwrap(), stderr.join().unwrap());
+    assert!(status.success(), "{status}\nstderr:\n{stderr}");
+    let last = log.last().unwrap();
+    assert_eq!(last.velocity, [0.0; 3], "{last:?}");
+    assert_eq!(last.torso_offset, [0.02, -0.01, 0.0, 0.0, 0.0, 0.0]);
+    for w in log.windows(2) {
+        assert_eq!(
+            w[1].seq,
+            w[0].seq + 1,
+            "seq gap: {:?} then {:?}",
+            w[0],
+            w[1]
+        );
+    }
+    let modes: Vec<i8> = log
+        .iter()
+        .map(|m| m.mode_request)
+        .filter(|&m| m != user_command_t::MODE_NONE)
+        .collect();
+    assert_eq!(
+        modes,
+        [
+            user_command_t::MODE_LOCOMOTION,
+            user_command_t::MODE_STANCE,
+            user_command_t::MODE_PASSIVE
+        ],
+        "one request per press"
+    );
+    assert!(
+        stdout.contains("gamepad disconnected; sent zero velocity"),
+        "stdout:\n{stdout}"
+    );
+    assert!(stdout.contains("mode request stance"), "stdout:\n{stdout}");
+    let _ = std::fs::remove_file(&fifo);
+}
+
+#[test]
+fn gamepad_with_a_missing_device_exits_1_with_one_line() {
+    let missing = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("no-such-gamepad");
+    let (status, stdout, stderr) = run(&["--gamepad", missing.to_str().unwrap()]);
+    assert_eq!(status.code(), Some(1), "stderr:\n{stderr}");
+    assert_eq!(
+        stderr.trim_end().lines().count(),
+        1,
+        "one line, not a report: {stderr:?}"
+    );
+    assert!(
+        stderr.contains("no-such-gamepad: no such file or directory"),
+        "{stderr}"
+    );
+    assert!(stdout.is_empty(), "{stdout}");
+    // Not a mode to combine with a scenario.
+    let (status, _, stderr) = run(&["--gamepad", "--scenario", "x.toml"]);
+    assert_eq!(status.code(), Some(1));
+    assert!(stderr.contains("exclude each other"), "{stderr}");
+}
+
+// ------------------------------------------------------------------------------------------
 // Command line (no LCM needed: each case fails or finishes before opening it)
 
 fn run(args: &[&str]) -> (ExitStatus, String, String) {
@@ -580,7 +826,8 @@ fn help_works_and_bad_arguments_fail_with_a_message() {
             "--lcm-url URL",
             "locoman-controller --scenario",
             "w/s vx",
-            "Gamepad input is not available",
+            "--gamepad [DEVICE]",
+            "A / cross    stance",
         ] {
             assert!(
                 stdout.contains(needle),

@@ -1,10 +1,12 @@
 //! `locoman-teleop`: the operator's tool. It drives the controller through `user_command_t` on
 //! LOCOMAN_USER, either from the keyboard (a raw terminal, 20 Hz, with the controller's
-//! LOCOMAN_STATUS shown live) or by replaying a scenario file against the robot clock read from
+//! LOCOMAN_STATUS shown live), from a gamepad (evdev, `locoman_controller::gamepad`; the same
+//! 20 Hz stream and screen) or by replaying a scenario file against the robot clock read from
 //! LOCOMAN_STATE.
 //!
-//! The key → command logic is [`TeleopState`], pure and unit-tested here; the terminal, the
-//! signals and LCM are the thin shell around it in `main`.
+//! The key → command logic is [`TeleopState`], pure and unit-tested here, and the gamepad's
+//! actions go through the same state; the terminal, the signals, the device and LCM are the
+//! thin shell around it in `main`.
 
 use std::fmt::Write as _;
 use std::io::Write as _;
@@ -15,12 +17,16 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{bail, Context, Result};
 use lcm::Lcm;
+use locoman_controller::gamepad::{
+    self, EventReader, GamepadDevice, PadAction, PadMode, PadState, ReadStatus,
+};
 use locoman_controller::scenario::Scenario;
 use locoman_types::channels;
 use locoman_types::locoman::{controller_status_t, robot_state_t, user_command_t};
 
 const USAGE: &str = "\
 usage: locoman-teleop [--lcm-url URL] [--max-velocity VX,VY,WZ]
+       locoman-teleop [--lcm-url URL] [--max-velocity VX,VY,WZ] --gamepad [DEVICE]
        locoman-teleop [--lcm-url URL] --scenario FILE
 
 Sends operator commands (user_command_t) to locoman-controller on LOCOMAN_USER.
@@ -37,6 +43,20 @@ A mode key is sent once, in the next message; every other message asks for no mo
 Values clip to the operator limits of DESIGN §6: velocity +/-0.2 m/s, +/-0.2 m/s, +/-0.3 rad/s
 (see --max-velocity); torso offset +/-0.06, +/-0.06, +/-0.2 m, +/-0.3, +/-0.3, +/-0.4 rad.
 
+Gamepad mode (--gamepad [DEVICE]): reads a gamepad from /dev/input/eventN (DEVICE, else the
+first one found that has a South/A button; needs read access, usually membership of the `input`
+group) and publishes at 20 Hz like keyboard mode. If stdin is a terminal, the screen is shown
+and every key above works too; otherwise Ctrl-C (SIGINT/SIGTERM) stops it. Mapping:
+  left stick   up/down: vx, left/right: vy (left = +)   right stick left/right: yaw rate (left = +)
+               proportional, full deflection = the --max-velocity limit; 10% dead zone; a
+               stick only sets the velocity when it moves
+  A / cross    stance       Y / triangle  locomotion   B / circle  passive   (on the press;
+               stance and passive also zero the velocity, like 1 and 0)
+  d-pad        up/down torso x +/-0.01 m, left/right y +/-0.01 m (like i/k, j/l)
+  RB / LB      torso z +/-0.01 m (like u/o)   X / square: zero offsets (like z)
+  Back/Select  send zero velocity and quit (like x); so does unplugging the gamepad
+DEVICE may also be a pipe or file of recorded input_event records (24 bytes each).
+
 Scenario mode (--scenario FILE): no keyboard. Replays a timed list of commands (TOML, see
 controller/scenarios/default.toml) against the robot clock read from LOCOMAN_STATE, publishing
 each on LOCOMAN_USER when it is due and printing it; exits after the last step. This is for
@@ -45,14 +65,12 @@ instead, which is what lockstep runs should use, because only that is determinis
 
   --lcm-url URL            LCM URL (default: $LCM_DEFAULT_URL, else
                            udpm://239.255.76.67:7667?ttl=0)
-  --max-velocity VX,VY,WZ  keyboard velocity limits, m/s, m/s, rad/s (default 0.2,0.2,0.3);
+  --max-velocity VX,VY,WZ  keyboard and gamepad velocity limits, m/s, m/s, rad/s (default 0.2,0.2,0.3);
                            the controller refuses requests beyond its own
                            [operator] max_velocity_request
+  --gamepad [DEVICE]       read a gamepad (see above)
   --scenario FILE          replay FILE instead of reading the keyboard
-  -h, --help               show this help
-
-Gamepad input is not available: the Rust gamepad library (gilrs) needs libudev's development
-files (libudev.pc, package libudev-dev) on Linux, which scripts/setup.sh does not install.";
+  -h, --help               show this help";
 
 /// Operator velocity limits of DESIGN §6 (real robot): vx, vy m/s, yaw rate rad/s.
 const DEFAULT_MAX_VELOCITY: [f64; 3] = [0.2, 0.2, 0.3];
@@ -232,6 +250,26 @@ impl TeleopState {
         }
     }
 
+    /// Applies one gamepad action, through the same steps and clips as the keys.
+    fn apply_pad(&mut self, action: PadAction) -> Effect {
+        match action {
+            PadAction::Velocity(v) => {
+                for (axis, v) in v.into_iter().enumerate() {
+                    self.velocity[axis] = step_clipped(0.0, v, self.max_velocity[axis]);
+                }
+                Effect::Changed
+            }
+            PadAction::Mode(mode) => self.request(match mode {
+                PadMode::Passive => Mode::Passive,
+                PadMode::Stance => Mode::Stance,
+                PadMode::Locomotion => Mode::Locomotion,
+            }),
+            PadAction::TorsoStep { axis, sign } => self.nudge_offset(axis, sign),
+            PadAction::ZeroTorso => self.apply(Key::Char(b'z')),
+            PadAction::Quit => self.apply(Key::Char(b'x')),
+        }
+    }
+
     /// Zero velocity, for leaving on a signal.
     fn stop(&mut self) {
         self.velocity = [0.0; 3];
@@ -259,11 +297,20 @@ impl TeleopState {
 // ------------------------------------------------------------------------------------------
 // Arguments
 
+/// Which gamepad `--gamepad` asked for.
+#[derive(Debug, Clone, PartialEq)]
+enum PadChoice {
+    /// The first one in /dev/input.
+    Find,
+    Device(PathBuf),
+}
+
 #[derive(Debug, Clone, PartialEq)]
 struct Args {
     url: Option<String>,
     max_velocity: [f64; 3],
     scenario: Option<PathBuf>,
+    gamepad: Option<PadChoice>,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -299,15 +346,23 @@ fn parse_args(args: impl IntoIterator<Item = String>) -> Result<Invocation> {
         url: None,
         max_velocity: DEFAULT_MAX_VELOCITY,
         scenario: None,
+        gamepad: None,
     };
     let mut max_velocity_given = false;
-    let mut it = args.into_iter();
+    let mut it = args.into_iter().peekable();
     while let Some(a) = it.next() {
         match a.as_str() {
             "-h" | "--help" => return Ok(Invocation::Help),
             "--lcm-url" => out.url = Some(it.next().context("--lcm-url needs a URL")?),
             "--scenario" => {
                 out.scenario = Some(it.next().context("--scenario needs a file")?.into())
+            }
+            "--gamepad" => {
+                // The device is optional: a following option is not one.
+                out.gamepad = Some(match it.next_if(|next| !next.starts_with('-')) {
+                    Some(device) => PadChoice::Device(device.into()),
+                    None => PadChoice::Find,
+                });
             }
             "--max-velocity" => {
                 let v = it.next().context("--max-velocity needs VX,VY,WZ")?;
@@ -316,14 +371,18 @@ fn parse_args(args: impl IntoIterator<Item = String>) -> Result<Invocation> {
             }
             other => bail!(
                 "unknown argument {other:?}\nusage: locoman-teleop [--lcm-url URL] \
-                 [--max-velocity VX,VY,WZ] [--scenario FILE]  (--help for more)"
+                 [--max-velocity VX,VY,WZ] [--gamepad [DEVICE]] [--scenario FILE]  (--help \
+                 for more)"
             ),
         }
     }
+    if out.gamepad.is_some() && out.scenario.is_some() {
+        bail!("--gamepad and --scenario exclude each other: a scenario replays without input");
+    }
     if max_velocity_given && out.scenario.is_some() {
         bail!(
-            "--max-velocity is for keyboard mode; a scenario's values are sent as written (the \
-             controller refuses requests beyond its limits)"
+            "--max-velocity is for keyboard mode and --gamepad; a scenario's values are sent as \
+             written (the controller refuses requests beyond its limits)"
         );
     }
     Ok(Invocation::Run(out))
@@ -389,10 +448,34 @@ fn one_line(text: &str, max_chars: usize) -> String {
     out
 }
 
+/// Where the commands come from, for the screen's header and help.
+#[derive(Debug, Clone, Copy)]
+enum Source<'a> {
+    Keyboard,
+    /// A gamepad (its device name, or its path for a recorded stream); keys work too.
+    Gamepad(&'a str),
+}
+
+const KEYBOARD_HELP: &str = "\
+  0 passive   1 stance   2 locomotion      (0 and 1 also zero the velocity)
+  w/s vx ±0.05   a/d vy ±0.05   q/e yaw rate ±0.1   space zero velocity
+  torso (stance)  i/k x ±0.01  j/l y ±0.01  u/o z ±0.01 m
+                  t/g roll ±0.05  r/f pitch ±0.05  y/h yaw ±0.05 rad   z zero
+  x, Esc or Ctrl-C  zero velocity and quit
+";
+
+const GAMEPAD_HELP: &str = "\
+  A stance   Y locomotion   B passive   (stance and passive also zero the velocity)
+  left stick vx, vy   right stick yaw rate   (full deflection = the limits)
+  torso (stance)  d-pad x/y ±0.01 m   RB/LB z ±0.01 m   X zero
+  Back/Select, x, Esc or Ctrl-C  zero velocity and quit   (the keyboard's keys work too)
+";
+
 /// The whole screen, one `String` per refresh. `status` is the last LOCOMAN_STATUS and its
 /// age; `last` the last message sent.
 fn render(
     url: &str,
+    source: Source,
     state: &TeleopState,
     status: Option<(&controller_status_t, Duration)>,
     last: Option<&user_command_t>,
@@ -402,13 +485,22 @@ fn render(
     let v = &state.velocity;
     let o = &state.torso_offset;
     let mv = &state.max_velocity;
-    let _ = writeln!(s, "locoman-teleop  keyboard  LCM {url}");
-    s.push('\n');
-    s.push_str("  0 passive   1 stance   2 locomotion      (0 and 1 also zero the velocity)\n");
-    s.push_str("  w/s vx ±0.05   a/d vy ±0.05   q/e yaw rate ±0.1   space zero velocity\n");
-    s.push_str("  torso (stance)  i/k x ±0.01  j/l y ±0.01  u/o z ±0.01 m\n");
-    s.push_str("                  t/g roll ±0.05  r/f pitch ±0.05  y/h yaw ±0.05 rad   z zero\n");
-    s.push_str("  x, Esc or Ctrl-C  zero velocity and quit\n");
+    match source {
+        Source::Keyboard => {
+            let _ = writeln!(s, "locoman-teleop  keyboard  LCM {url}");
+            s.push('\n');
+            s.push_str(KEYBOARD_HELP);
+        }
+        Source::Gamepad(name) => {
+            let _ = writeln!(
+                s,
+                "locoman-teleop  gamepad {}  LCM {url}",
+                one_line(name, 60)
+            );
+            s.push('\n');
+            s.push_str(GAMEPAD_HELP);
+        }
+    }
     s.push('\n');
     match status {
         None => s.push_str("controller  no LOCOMAN_STATUS yet\n\n"),
@@ -626,20 +718,137 @@ fn wall_utime() -> i64 {
 // ------------------------------------------------------------------------------------------
 // Keyboard mode
 
-fn run_keyboard(args: &Args) -> Result<()> {
-    require_terminal()?;
+/// The gamepad side of the interactive loop: the device, its events and the last frame.
+struct PadInput {
+    label: String,
+    reader: EventReader<std::fs::File>,
+    pad: gamepad::Gamepad,
+    prev: PadState,
+    events: Vec<gamepad::InputEvent>,
+    actions: Vec<PadAction>,
+}
+
+/// What reading the gamepad came to.
+enum PadRead {
+    /// Everything available was read and applied.
+    Drained { changed: bool, quit: bool },
+    /// The stream ended or the device went away.
+    Gone,
+}
+
+impl PadInput {
+    fn new(device: GamepadDevice) -> PadInput {
+        let label = match &device.name {
+            Some(name) => format!("{name} ({})", device.path.display()),
+            None => device.path.display().to_string(),
+        };
+        let pad = device.gamepad(gamepad::DEFAULT_DEAD_ZONE);
+        PadInput {
+            label,
+            prev: pad.state(),
+            pad,
+            reader: EventReader::new(device.file),
+            events: Vec::with_capacity(64),
+            actions: Vec::with_capacity(16),
+        }
+    }
+
+    fn fd(&self) -> libc::c_int {
+        use std::os::fd::AsRawFd as _;
+        self.reader.get_ref().as_raw_fd()
+    }
+
+    /// Reads until the device has nothing more and applies every complete frame to `state`.
+    fn read_into(&mut self, state: &mut TeleopState) -> Result<PadRead> {
+        let mut changed = false;
+        let mut quit = false;
+        loop {
+            self.events.clear();
+            match self.reader.read_events(&mut self.events) {
+                Ok(ReadStatus::Events(_)) => {}
+                Ok(ReadStatus::WouldBlock) => return Ok(PadRead::Drained { changed, quit }),
+                Ok(ReadStatus::Eof) => return Ok(PadRead::Gone),
+                // An unplugged device.
+                Err(e) if e.raw_os_error() == Some(libc::ENODEV) => return Ok(PadRead::Gone),
+                Err(e) => return Err(e).with_context(|| format!("reading {}", self.label)),
+            }
+            for &ev in &self.events {
+                if !self.pad.apply(ev) {
+                    continue;
+                }
+                let now = self.pad.state();
+                self.actions.clear();
+                gamepad::map(&self.prev, &now, state.max_velocity, &mut self.actions);
+                self.prev = now;
+                for &a in &self.actions {
+                    match state.apply_pad(a) {
+                        Effect::Quit => quit = true,
+                        Effect::Ignored => {}
+                        Effect::Changed | Effect::Mode(_) => changed = true,
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Opens the gamepad `--gamepad` asked for; every failure is one line.
+fn open_gamepad(choice: &PadChoice) -> Result<GamepadDevice> {
+    let path = match choice {
+        PadChoice::Device(path) => path.clone(),
+        PadChoice::Find => {
+            let found = gamepad::find_gamepads()?;
+            found[0].clone()
+        }
+    };
+    Ok(gamepad::open(&path)?)
+}
+
+fn stdin_is_terminal() -> bool {
+    // SAFETY: isatty has no preconditions.
+    unsafe { libc::isatty(libc::STDIN_FILENO) == 1 }
+}
+
+/// Keyboard mode, or gamepad mode when `pad` is given. With a gamepad, a terminal on stdin is
+/// optional: with one, the screen is drawn and the keys work as in keyboard mode; without one,
+/// the tool prints a line when it starts, one per mode request and one when it stops.
+fn run_interactive(args: &Args, mut pad: Option<PadInput>) -> Result<()> {
+    let keyboard = pad.is_none() || stdin_is_terminal();
+    if keyboard {
+        require_terminal()?;
+    }
     let lcm = Lcm::new(args.url.as_deref()).context("cannot open LCM")?;
     let (_status_sub, statuses) =
         lcm.subscribe_channel::<controller_status_t>(channels::STATUS, 64)?;
     let url = lcm.url().to_owned();
 
-    let default_hook = std::panic::take_hook();
-    std::panic::set_hook(Box::new(move |info| {
-        restore_terminal();
-        default_hook(info);
-    }));
+    if keyboard {
+        let default_hook = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            restore_terminal();
+            default_hook(info);
+        }));
+    }
     install_signal_handlers()?;
-    let terminal = RawTerminal::enter()?;
+    let terminal = if keyboard {
+        Some(RawTerminal::enter()?)
+    } else {
+        None
+    };
+    let pad_label = pad.as_ref().map(|p| p.label.clone());
+    let source = match &pad_label {
+        Some(label) => Source::Gamepad(label),
+        None => Source::Keyboard,
+    };
+    if terminal.is_none() {
+        if let Source::Gamepad(label) = source {
+            println!(
+                "locoman-teleop: gamepad {label}; publishing on {} at 20 Hz on {url}; Ctrl-C \
+                 to stop",
+                channels::USER
+            );
+        }
+    }
 
     let mut state = TeleopState::new(args.max_velocity);
     let mut status: Option<(controller_status_t, Instant)> = None;
@@ -651,6 +860,7 @@ fn run_keyboard(args: &Args) -> Result<()> {
     let mut redraw = true;
     let mut why_stopped = "quit";
     let mut out = std::io::stdout();
+    let pad_fd = pad.as_ref().map_or(-1, PadInput::fd);
 
     loop {
         let sig = STOP_SIGNAL.load(Ordering::SeqCst);
@@ -665,6 +875,14 @@ fn run_keyboard(args: &Args) -> Result<()> {
             lcm.publish_message(channels::USER, &msg)?;
             if msg.mode_request != user_command_t::MODE_NONE {
                 last_mode = Some((msg.mode_request, msg.seq));
+                if terminal.is_none() {
+                    let _ = writeln!(
+                        out,
+                        "seq {}: mode request {}",
+                        msg.seq,
+                        mode_name(msg.mode_request)
+                    );
+                }
             }
             last_sent = Some(msg);
             next_publish += PUBLISH_PERIOD;
@@ -673,10 +891,11 @@ fn run_keyboard(args: &Args) -> Result<()> {
             }
             redraw = true;
         }
-        if redraw {
+        if redraw && terminal.is_some() {
             let age = |t: &Instant| t.elapsed();
             let screen = render(
                 &url,
+                source,
                 &state,
                 status.as_ref().map(|(s, t)| (s, age(t))),
                 last_sent.as_ref(),
@@ -691,18 +910,24 @@ fn run_keyboard(args: &Args) -> Result<()> {
             frame.push_str("\x1b[J");
             let _ = out.write_all(frame.as_bytes());
             let _ = out.flush();
-            redraw = false;
         }
+        redraw = false;
 
         let wait = next_publish.saturating_duration_since(Instant::now());
+        // A negative fd is skipped by poll: no keyboard, or no gamepad.
         let mut fds = [
             libc::pollfd {
-                fd: libc::STDIN_FILENO,
+                fd: if keyboard { libc::STDIN_FILENO } else { -1 },
                 events: libc::POLLIN,
                 revents: 0,
             },
             libc::pollfd {
                 fd: lcm.fileno(),
+                events: libc::POLLIN,
+                revents: 0,
+            },
+            libc::pollfd {
+                fd: pad_fd,
                 events: libc::POLLIN,
                 revents: 0,
             },
@@ -715,6 +940,27 @@ fn run_keyboard(args: &Args) -> Result<()> {
             // Statuses come at the controller's rate; the screen shows them at 20 Hz.
             while let Ok(s) = statuses.try_recv() {
                 status = Some((s, Instant::now()));
+            }
+        }
+        if let Some(p) = pad.as_mut() {
+            if fds[2].revents & libc::POLLNVAL != 0 {
+                bail!("{}: not readable (poll reports POLLNVAL)", p.label);
+            }
+            // POLLHUP and POLLERR too: the read then says whether the device is gone.
+            if fds[2].revents != 0 {
+                match p.read_into(&mut state)? {
+                    PadRead::Gone => {
+                        why_stopped = "gamepad disconnected";
+                        state.stop();
+                        break;
+                    }
+                    PadRead::Drained { changed, quit } => {
+                        redraw |= changed;
+                        if quit {
+                            break;
+                        }
+                    }
+                }
             }
         }
         if fds[0].revents & (libc::POLLHUP | libc::POLLERR | libc::POLLNVAL) != 0 {
@@ -864,7 +1110,19 @@ fn run_scenario(args: &Args, path: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
-fn main() -> Result<()> {
+/// Errors go out as one line, `locoman-teleop: reason: cause`, whatever RUST_BACKTRACE says
+/// (anyhow's default report adds a stack trace), and exit with status 1.
+fn main() -> std::process::ExitCode {
+    match run() {
+        Ok(()) => std::process::ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("locoman-teleop: {e:#}");
+            std::process::ExitCode::FAILURE
+        }
+    }
+}
+
+fn run() -> Result<()> {
     let args = match parse_args(std::env::args().skip(1))? {
         Invocation::Help => {
             println!("{USAGE}");
@@ -872,10 +1130,17 @@ fn main() -> Result<()> {
         }
         Invocation::Run(args) => args,
     };
-    match &args.scenario {
-        Some(path) => run_scenario(&args, path),
-        None => run_keyboard(&args),
+    if let Some(path) = &args.scenario {
+        return run_scenario(&args, path);
     }
+    // The device is opened before LCM, so a missing gamepad is the one line that comes out.
+    let pad = args
+        .gamepad
+        .as_ref()
+        .map(open_gamepad)
+        .transpose()?
+        .map(PadInput::new);
+    run_interactive(&args, pad)
 }
 
 #[cfg(test)]
@@ -1076,10 +1341,88 @@ mod tests {
     }
 
     #[test]
+    fn gamepad_takes_an_optional_device() {
+        let run = |list: &[&str]| match args(list).unwrap() {
+            Invocation::Run(a) => a,
+            Invocation::Help => panic!("help"),
+        };
+        assert_eq!(run(&["--gamepad"]).gamepad, Some(PadChoice::Find));
+        let a = run(&["--gamepad", "--max-velocity", "0.1,0.1,0.1"]);
+        assert_eq!(
+            (a.gamepad, a.max_velocity),
+            (Some(PadChoice::Find), [0.1; 3])
+        );
+        assert_eq!(
+            run(&["--gamepad", "/dev/input/event7"]).gamepad,
+            Some(PadChoice::Device("/dev/input/event7".into()))
+        );
+        assert_eq!(run(&[]).gamepad, None);
+        let e = format!(
+            "{:#}",
+            args(&["--gamepad", "--scenario", "a.toml"]).unwrap_err()
+        );
+        assert!(e.contains("exclude each other"), "{e}");
+    }
+
+    #[test]
+    fn gamepad_actions_go_through_the_keyboard_steps_and_clips() {
+        let mut s = TeleopState::new([0.1, 0.2, 0.3]);
+        // A velocity beyond the limits (it cannot come from map, but must not get through).
+        s.apply_pad(PadAction::Velocity([0.5, -0.05, -1.0]));
+        assert_eq!(s.velocity, [0.1, -0.05, -0.3]);
+        assert_eq!(
+            s.apply_pad(PadAction::Mode(PadMode::Stance)),
+            Effect::Mode(Mode::Stance)
+        );
+        assert_eq!(s.velocity, [0.0; 3], "stance zeroes the velocity, like 1");
+        s.apply_pad(PadAction::Velocity([0.1, 0.0, 0.0]));
+        s.apply_pad(PadAction::Mode(PadMode::Locomotion));
+        assert_eq!(s.velocity, [0.1, 0.0, 0.0], "locomotion keeps it, like 2");
+        assert_eq!(
+            s.next_message(0).mode_request,
+            user_command_t::MODE_LOCOMOTION
+        );
+        for _ in 0..10 {
+            s.apply_pad(PadAction::TorsoStep { axis: 0, sign: 1.0 });
+        }
+        s.apply_pad(PadAction::TorsoStep {
+            axis: 2,
+            sign: -1.0,
+        });
+        assert_eq!(s.torso_offset, [0.06, 0.0, -0.01, 0.0, 0.0, 0.0]);
+        s.apply_pad(PadAction::ZeroTorso);
+        assert_eq!(s.torso_offset, [0.0; 6]);
+        assert_eq!(s.apply_pad(PadAction::Quit), Effect::Quit);
+        assert_eq!(s.velocity, [0.0; 3]);
+    }
+
+    #[test]
+    fn gamepad_screen_names_the_device_and_its_buttons() {
+        let s = TeleopState::new(DEFAULT_MAX_VELOCITY);
+        let screen = render(
+            "memq://",
+            Source::Gamepad("Xbox Wireless Controller (/dev/input/event5)"),
+            &s,
+            None,
+            None,
+            None,
+        );
+        assert!(
+            screen.contains("gamepad Xbox Wireless Controller (/dev/input/event5)"),
+            "{screen}"
+        );
+        assert!(
+            screen.contains("A stance   Y locomotion   B passive"),
+            "{screen}"
+        );
+        assert!(!screen.contains("w/s vx"), "{screen}");
+    }
+
+    #[test]
     fn screen_shows_the_status_or_that_there_is_none() {
         let mut s = TeleopState::new(DEFAULT_MAX_VELOCITY);
         press(&mut s, "w");
-        let screen = render("memq://", &s, None, None, None);
+        let screen = render("memq://", Source::Keyboard, &s, None, None, None);
         assert!(screen.contains("no LOCOMAN_STATUS yet"), "{screen}");
         assert!(screen.contains("vx +0.05"), "{screen}");
         let st = controller_status_t {
@@ -1094,6 +1437,7 @@ mod tests {
         let msg = s.next_message(1);
         let screen = render(
             "memq://",
+            Source::Keyboard,
             &s,
             Some((&st, Duration::from_secs(3))),
             Some(&msg),
