@@ -40,8 +40,9 @@
 //!   frame). Per locomotion interval: the position drift accumulated inside it
 //!   (`|e(end) − e(start)|` of the position error vector `e`) and the velocity RMS error.
 //! - **Falls**: once the truth trunk has been upright (height ≥ [`ReportOptions::fall_height_m`]
-//!   and `|roll|`, `|pitch|` ≤ [`ReportOptions::fall_tilt_deg`]), the first sample that is not.
-//!   A robot that starts lying down has not fallen.
+//!   and `|roll|`, `|pitch|` ≤ [`ReportOptions::fall_tilt_deg`]) for [`UPRIGHT_HOLD_S`] without
+//!   a break, the first sample that is not. A robot that starts lying down (or on its back, and
+//!   passes upright for a moment while it rights itself) has not fallen.
 //! - **Controller timing**: median and p99 (nearest rank) of `tick_time_us`.
 //! - **Run**: sim duration (first to last `LOCOMAN_STATE`, else truth), message counts.
 //!
@@ -1114,8 +1115,14 @@ fn locomotion_metrics(
     out
 }
 
+/// How long the trunk must stay upright before leaving that counts as a fall, s.
+pub const UPRIGHT_HOLD_S: f64 = 0.25;
+
 fn detect_fall(truth: &[TruthSample], opts: &ReportOptions) -> Option<Fall> {
     let tilt = opts.fall_tilt_deg.to_radians();
+    let hold_us = (UPRIGHT_HOLD_S * 1e6) as i64;
+    // Start of the current upright stretch, and whether one has lasted long enough.
+    let mut since: Option<i64> = None;
     let mut upright = false;
     for x in truth {
         let violation = if x.p[2] < opts.fall_height_m {
@@ -1128,7 +1135,10 @@ fn detect_fall(truth: &[TruthSample], opts: &ReportOptions) -> Option<Fall> {
             None
         };
         match violation {
-            None => upright = true,
+            None => {
+                let start = *since.get_or_insert(x.t_us);
+                upright |= x.t_us - start >= hold_us;
+            }
             Some((reason, value)) if upright => {
                 return Some(Fall {
                     time_s: s(x.t_us),
@@ -1136,7 +1146,7 @@ fn detect_fall(truth: &[TruthSample], opts: &ReportOptions) -> Option<Fall> {
                     value,
                 })
             }
-            Some(_) => {}
+            Some(_) => since = None,
         }
     }
     None
@@ -2067,6 +2077,34 @@ mod tests {
             start_us: a,
             end_us: b,
         }
+    }
+
+    fn truth(t_s: f64, z: f64, roll_deg: f64) -> TruthSample {
+        TruthSample {
+            t_us: (t_s * 1e6) as i64,
+            p: [0.0, 0.0, z],
+            roll: roll_deg.to_radians(),
+            ..TruthSample::default()
+        }
+    }
+
+    #[test]
+    fn passing_upright_for_a_moment_is_not_standing_so_tipping_after_it_is_no_fall() {
+        let opts = ReportOptions::default();
+        // On its back, thrown upright for 0.1 s while righting itself, on its side, then
+        // lying on its belly: no fall.
+        let mut xs: Vec<_> = (0..100)
+            .map(|i| truth(i as f64 * 0.0025, 0.06, 180.0))
+            .collect();
+        xs.extend((100..140).map(|i| truth(i as f64 * 0.0025, 0.25, 5.0)));
+        xs.extend((140..200).map(|i| truth(i as f64 * 0.0025, 0.15, 60.0)));
+        xs.extend((200..300).map(|i| truth(i as f64 * 0.0025, 0.06, 0.0)));
+        assert_eq!(detect_fall(&xs, &opts), None);
+        // Standing for 0.5 s, then tipping: a fall at the first tipped sample.
+        xs.extend((300..500).map(|i| truth(i as f64 * 0.0025, 0.28, 0.0)));
+        xs.extend((500..520).map(|i| truth(i as f64 * 0.0025, 0.27, 50.0)));
+        let fall = detect_fall(&xs, &opts).expect("a fall");
+        assert_eq!((fall.time_s, fall.reason), (500.0 * 0.0025, "roll"));
     }
 
     #[test]

@@ -441,6 +441,8 @@ fn lying_on_its_back_the_robot_rights_itself_and_stands_up() {
         .0;
     println!("in stance {:.2} s after the request", back as f64 * 1e-6);
     holds_final_stance(&r, back);
+    // Passing upright for a moment while turning over is not standing: no fall reported.
+    no_fall(&r);
 }
 
 #[test]
