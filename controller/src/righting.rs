@@ -21,14 +21,16 @@
 //! damping only), under `kp`/`kd`.
 //!
 //! The default keyframes were found by a random search in the MuJoCo model of this
-//! repository (LocoMan: Go1 legs with the arms on the front calves) and checked from
-//! every start roll in 10° steps, from the folded, the collapsed and the stand joint poses,
-//! for leg gains of 45–80 N·m/rad and floor friction 0.4–1: all right the trunk within
-//! three attempts (`tests/tests/controller_scenarios.rs` runs the on-its-back start and
-//! the collapse after a controller killed mid-trot). The motion is vigorous: from the back,
-//! the simulated trunk rises to about 0.32 m and turns at up to 8 rad/s as it goes over. Like
-//! every joint-space motion tuned in simulation, check it on the real robot, held, before
-//! trusting it.
+//! repository (LocoMan: Go1 legs with the arms on the front calves), keeping the motions that
+//! right the trunk from its back in one attempt and then choosing, among those that did so
+//! from every start below, the gentlest in the closed loop. They right the trunk within three
+//! attempts from every start roll in 10° steps, from the folded, the collapsed and the stand
+//! joint poses, with leg gains of 45–100 N·m/rad and floor friction 0.4–1
+//! (`tests/tests/controller_scenarios.rs` runs the on-its-back start and the collapse after a
+//! controller killed mid-trot). From its back the simulated robot is on its belly after one
+//! attempt (3.8 s); while it turns over the trunk rises at most to 0.18 m and turns at most
+//! at 6.2 rad/s. Like every joint-space motion tuned in simulation, check it on the real
+//! robot, held, before trusting it.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
@@ -68,9 +70,10 @@ pub struct RightingConfig {
     /// Attempts before giving up (the controller then damps). Default 3.
     pub attempts: u32,
     /// The roll, for a trunk rolled to its left (see the module docs). Default: two
-    /// keyframes, 0.6 s to right (0.8, −0.2, −2.4) left (0.1, 0.9, −1.5), then 0.3 s to
-    /// right (−0.8, 3.2, −2.4) left (0.0, 2.6, −2.2): the right legs swing over the top and
-    /// push the floor while the left legs tuck.
+    /// keyframes, 1.05 s to right (−0.24, 1.99, −1.60) left (0.57, 2.80, −0.93), then 0.63 s
+    /// to right (−0.28, 2.51, −1.16) left (−0.22, −0.50, −2.20): the thighs swing back over
+    /// the trunk, shifting the mass to the left, then the left legs swing forward and down
+    /// and the trunk tips over its left side onto the belly.
     pub keyframes: Vec<Keyframe>,
 }
 
@@ -86,14 +89,14 @@ impl Default for RightingConfig {
             attempts: 3,
             keyframes: vec![
                 Keyframe {
-                    duration: 0.6,
-                    right: [0.8, -0.2, -2.4],
-                    left: [0.1, 0.9, -1.5],
+                    duration: 1.05,
+                    right: [-0.24, 1.99, -1.60],
+                    left: [0.57, 2.80, -0.93],
                 },
                 Keyframe {
-                    duration: 0.3,
-                    right: [-0.8, 3.2, -2.4],
-                    left: [0.0, 2.6, -2.2],
+                    duration: 0.63,
+                    right: [-0.28, 2.51, -1.16],
+                    left: [-0.22, -0.50, -2.20],
                 },
             ],
         }
@@ -299,7 +302,8 @@ impl Righting {
             self.enter(cfg, Phase::FoldBack);
         }
         self.t += dt;
-        if self.t < self.duration(cfg) {
+        let over = self.t - self.duration(cfg);
+        if over < 0.0 {
             return Progress::Moving;
         }
         match self.phase {
@@ -315,6 +319,8 @@ impl Righting {
                 *self = Righting::start(cfg, &from, imu_quat, self.attempt + 1);
             }
         }
+        // The next phase starts where this one ended within the tick.
+        self.t = over;
         Progress::Moving
     }
 }
@@ -359,7 +365,8 @@ mod tests {
         let (p, ticks) = run(&cfg, &mut r, quat);
         assert_eq!(p, Progress::GaveUp);
         assert_eq!(r.attempt, 3);
-        let per_attempt = 2.0 * cfg.fold_time + 0.9 + cfg.settle_time;
+        let roll: f64 = cfg.keyframes.iter().map(|k| k.duration).sum();
+        let per_attempt = 2.0 * cfg.fold_time + roll + cfg.settle_time;
         let t = ticks as f64 * 0.0025;
         // Each of the 15 phases may end up to one tick late.
         assert!(

@@ -39,10 +39,11 @@
 //!   `|p_est − p_truth|` at the end and its maximum, and the RMS of `|v_est − v_truth|` (world
 //!   frame). Per locomotion interval: the position drift accumulated inside it
 //!   (`|e(end) − e(start)|` of the position error vector `e`) and the velocity RMS error.
-//! - **Falls**: once the truth trunk has been upright (height ≥ [`ReportOptions::fall_height_m`]
-//!   and `|roll|`, `|pitch|` ≤ [`ReportOptions::fall_tilt_deg`]) for [`UPRIGHT_HOLD_S`] without
-//!   a break, the first sample that is not. A robot that starts lying down (or on its back, and
-//!   passes upright for a moment while it rights itself) has not fallen.
+//! - **Falls**: once the truth trunk has stood (height ≥ [`ReportOptions::fall_height_m`] and
+//!   `|roll|`, `|pitch|` ≤ [`STANDING_TILT_DEG`], for [`UPRIGHT_HOLD_S`] without a break), the
+//!   first sample below that height or beyond [`ReportOptions::fall_tilt_deg`]. A robot that
+//!   starts lying down, or on its back and is propped up for a moment while it rights itself,
+//!   has not fallen.
 //! - **Controller timing**: median and p99 (nearest rank) of `tick_time_us`.
 //! - **Run**: sim duration (first to last `LOCOMAN_STATE`, else truth), message counts.
 //!
@@ -1115,11 +1116,14 @@ fn locomotion_metrics(
     out
 }
 
-/// How long the trunk must stay upright before leaving that counts as a fall, s.
+/// How long the trunk must stand before leaving that counts as a fall, s.
 pub const UPRIGHT_HOLD_S: f64 = 0.25;
+/// Largest |roll| and |pitch| of a standing trunk, degrees (or `fall_tilt_deg` if smaller).
+pub const STANDING_TILT_DEG: f64 = 20.0;
 
 fn detect_fall(truth: &[TruthSample], opts: &ReportOptions) -> Option<Fall> {
     let tilt = opts.fall_tilt_deg.to_radians();
+    let level = STANDING_TILT_DEG.min(opts.fall_tilt_deg).to_radians();
     let hold_us = (UPRIGHT_HOLD_S * 1e6) as i64;
     // Start of the current upright stretch, and whether one has lasted long enough.
     let mut since: Option<i64> = None;
@@ -1134,11 +1138,13 @@ fn detect_fall(truth: &[TruthSample], opts: &ReportOptions) -> Option<Fall> {
         } else {
             None
         };
+        let standing = x.roll.abs() <= level && x.pitch.abs() <= level;
         match violation {
-            None => {
+            None if standing => {
                 let start = *since.get_or_insert(x.t_us);
                 upright |= x.t_us - start >= hold_us;
             }
+            None => since = None,
             Some((reason, value)) if upright => {
                 return Some(Fall {
                     time_s: s(x.t_us),
@@ -2098,13 +2104,15 @@ mod tests {
             .collect();
         xs.extend((100..140).map(|i| truth(i as f64 * 0.0025, 0.25, 5.0)));
         xs.extend((140..200).map(|i| truth(i as f64 * 0.0025, 0.15, 60.0)));
-        xs.extend((200..300).map(|i| truth(i as f64 * 0.0025, 0.06, 0.0)));
+        // Propped on its legs at 30° for 0.3 s, then lowered onto its belly.
+        xs.extend((200..320).map(|i| truth(i as f64 * 0.0025, 0.16, 30.0)));
+        xs.extend((320..400).map(|i| truth(i as f64 * 0.0025, 0.06, 0.0)));
         assert_eq!(detect_fall(&xs, &opts), None);
         // Standing for 0.5 s, then tipping: a fall at the first tipped sample.
-        xs.extend((300..500).map(|i| truth(i as f64 * 0.0025, 0.28, 0.0)));
-        xs.extend((500..520).map(|i| truth(i as f64 * 0.0025, 0.27, 50.0)));
+        xs.extend((400..600).map(|i| truth(i as f64 * 0.0025, 0.28, 0.0)));
+        xs.extend((600..620).map(|i| truth(i as f64 * 0.0025, 0.27, 50.0)));
         let fall = detect_fall(&xs, &opts).expect("a fall");
-        assert_eq!((fall.time_s, fall.reason), (500.0 * 0.0025, "roll"));
+        assert_eq!((fall.time_s, fall.reason), (600.0 * 0.0025, "roll"));
     }
 
     #[test]
