@@ -23,14 +23,16 @@
 //! The default keyframes were found by a random search in the MuJoCo model of this
 //! repository (LocoMan: Go1 legs with the arms on the front calves), keeping the motions that
 //! right the trunk from its back in one attempt and then choosing, among those that did so
-//! from every start below, the gentlest in the closed loop. They right the trunk within three
-//! attempts from every start roll in 10° steps, from the folded, the collapsed and the stand
-//! joint poses, with leg gains of 45–100 N·m/rad and floor friction 0.4–1
-//! (`tests/tests/controller_scenarios.rs` runs the on-its-back start and the collapse after a
-//! controller killed mid-trot). From its back the simulated robot is on its belly after one
-//! attempt (3.8 s); while it turns over the trunk rises at most to 0.18 m and turns at most
-//! at 6.2 rad/s. Like every joint-space motion tuned in simulation, check it on the real
-//! robot, held, before trusting it.
+//! from every start below, the gentlest in the closed loop. `cargo run --release -p
+//! locoman-tests --example righting -- check` runs this state machine against the simulated
+//! robot from every start roll in 10° steps, each from the folded, the collapsed and the stand
+//! joint poses, with leg gains of 45–100 N·m/rad and floor friction 0.4–1: all 555 runs are
+//! righted in the first attempt; while tipped the trunk rises at most to 0.22 m and turns at
+//! most at 9.9 rad/s (`-- search` looks for other keyframes, e.g. for a changed robot).
+//! `tests/tests/controller_scenarios.rs` runs the on-its-back start and the collapse after a
+//! controller killed mid-trot through the whole controller: from its back the robot is on its
+//! belly after 3.8 s, the trunk rising at most to 0.18 m. Like every joint-space motion tuned
+//! in simulation, check it on the real robot, held, before trusting it.
 
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;

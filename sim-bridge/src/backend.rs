@@ -131,10 +131,7 @@ impl MujocoBackend {
             &pose_joints(pose),
             &[0.0; NUM_JOINTS],
         );
-        let lowest = self.lowest_robot_point();
-        self.data.qpos_mut()[2] -= lowest;
-        self.data.forward();
-        self.refresh_foot_forces();
+        self.rest_on_floor();
         self.gripper_q = [0.0; 2];
         self.gripper_target = [0.0; 2];
         self.noise = Gaussian::new(self.config.noise.seed);
@@ -165,6 +162,16 @@ impl MujocoBackend {
         for k in 0..NUM_JOINTS {
             qvel[self.index.dof_adr[k]] = qd[k];
         }
+        self.data.forward();
+        self.refresh_foot_forces();
+        self.fill_samples();
+    }
+
+    /// Moves the robot vertically until its lowest geom just touches the floor (the latency
+    /// buffer is refilled with the new state).
+    pub fn rest_on_floor(&mut self) {
+        let lowest = self.lowest_robot_point();
+        self.data.qpos_mut()[2] -= lowest;
         self.data.forward();
         self.refresh_foot_forces();
         self.fill_samples();

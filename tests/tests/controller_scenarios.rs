@@ -35,6 +35,23 @@ fn print(name: &str, r: &Report) {
     }
 }
 
+/// Once armed, the robot side stays armed to the end: no watchdog trip.
+fn no_watchdog_trip(t: &Timeline) {
+    let armed_at = t
+        .robot_modes
+        .iter()
+        .find(|(_, m)| *m == robot_state_t::MODE_ARMED)
+        .expect("armed")
+        .0;
+    assert!(
+        t.robot_modes
+            .iter()
+            .filter(|(u, _)| *u > armed_at)
+            .all(|(_, m)| *m == robot_state_t::MODE_ARMED),
+        "the watchdog tripped"
+    );
+}
+
 fn no_fall(r: &Report) {
     assert!(r.fall.is_none(), "the robot fell: {:?}", r.fall);
 }
@@ -282,19 +299,7 @@ fn losing_10_percent_of_commands_trips_no_watchdog_and_no_fall() {
     );
     assert!((0.08..0.12).contains(&lost), "lost {lost}");
     let t = timeline(&o);
-    let armed_at = t
-        .robot_modes
-        .iter()
-        .find(|(_, m)| *m == robot_state_t::MODE_ARMED)
-        .expect("armed")
-        .0;
-    assert!(
-        t.robot_modes
-            .iter()
-            .filter(|(u, _)| *u > armed_at)
-            .all(|(_, m)| *m == robot_state_t::MODE_ARMED),
-        "the watchdog tripped"
-    );
+    no_watchdog_trip(&t);
 }
 
 /// Runs `first` until `kill_after` answered states, leaves the robot without a controller for
@@ -471,19 +476,7 @@ fn in_real_time_the_controller_keeps_up_stands_and_trots_without_a_watchdog_trip
         o.robot.end_time_us as f64 * 1e-6
     );
     no_fall(&r);
-    let armed_at = t
-        .robot_modes
-        .iter()
-        .find(|(_, m)| *m == robot_state_t::MODE_ARMED)
-        .expect("armed")
-        .0;
-    assert!(
-        t.robot_modes
-            .iter()
-            .filter(|(u, _)| *u > armed_at)
-            .all(|(_, m)| *m == robot_state_t::MODE_ARMED),
-        "the watchdog tripped"
-    );
+    no_watchdog_trip(&t);
     assert!(
         t.statuses
             .iter()
