@@ -31,8 +31,17 @@ pub struct LoopOptions {
 #[derive(Debug, Clone, Default)]
 pub struct LoopStats {
     pub answered: u64,
-    /// Tick computation times, µs (the first 100 000).
+    /// Tick computation times, µs (the first 100 000): estimation, state machine, WBIC and
+    /// filling the messages, as reported in `controller_status_t.tick_time_us`.
     pub tick_us: Vec<u32>,
+    /// The same ticks from the state's arrival to the command published (the tick plus
+    /// publishing the answer), ns: the controller's share of the control latency.
+    pub command_ns: Vec<u32>,
+    /// The same ticks from the state's arrival to the last message published (the tick plus
+    /// publishing the command, status, estimate and WBIC messages), ns.
+    pub answer_ns: Vec<u32>,
+    /// The FSM state each of those ticks ended in (`controller_status_t.FSM_*`).
+    pub fsm: Vec<i8>,
 }
 
 /// Name of a `controller_status_t.FSM_*` code.
@@ -67,6 +76,9 @@ pub fn run(
 
     let mut stats = LoopStats {
         tick_us: Vec::with_capacity(100_000),
+        command_ns: Vec::with_capacity(100_000),
+        answer_ns: Vec::with_capacity(100_000),
+        fsm: Vec::with_capacity(100_000),
         ..LoopStats::default()
     };
     let mut last_report = Instant::now();
@@ -103,6 +115,7 @@ pub fn run(
                 lcm.publish_message(channels::ESTOP, &arm)?;
             }
             lcm.publish_message(channels::COMMAND, &out.command)?;
+            let commanded = t.elapsed();
             let status = &out.status;
             lcm.publish_message(channels::STATUS, status)?;
             lcm.publish_message(channels::ESTIMATE, &out.estimate)?;
@@ -110,9 +123,17 @@ pub fn run(
                 lcm.publish_message(channels::WBIC, &out.wbic)?;
             }
             if stats.tick_us.len() < stats.tick_us.capacity() {
+                let answered = t.elapsed();
                 stats
                     .tick_us
                     .push(elapsed.as_micros().min(u32::MAX as u128) as u32);
+                for (v, d) in [
+                    (&mut stats.command_ns, commanded),
+                    (&mut stats.answer_ns, answered),
+                ] {
+                    v.push(d.as_nanos().min(u32::MAX as u128) as u32);
+                }
+                stats.fsm.push(status.fsm_state);
             }
             if status.last_error != last_error {
                 if !status.last_error.is_empty() {

@@ -3,11 +3,14 @@
 //!
 //!   scripts/netns.sh cargo bench -p locoman-tests --bench controller
 //!
-//! Prints the controller tick time (estimation + state machine + WBIC + filling the answer and
-//! the estimate, status and WBIC messages; publishing them is not included), as measured by the
-//! controller loop and reported in LOCOMAN_STATUS, as median and p99 over the trotting ticks and
-//! over all ticks, and the lockstep real-time factor of the
-//! whole scenario. Results: `target/bench/controller.json` (`controller-quick.json` for the
+//! Prints, as median and p99 over the trotting ticks and over all ticks:
+//! - the controller tick (estimation + state machine + WBIC + filling the answer and the
+//!   estimate, status and WBIC messages), as reported in LOCOMAN_STATUS;
+//! - state to command: from the state's arrival in the controller loop to the command
+//!   published over LCM (the controller's share of the control latency);
+//! - the whole answer: to the last of the four messages published;
+//!
+//! and the lockstep real-time factor of the whole scenario. Results: `target/bench/controller.json` (`controller-quick.json` for the
 //! smoke run under `cargo test`). It runs itself inside a private network namespace
 //! (`scripts/netns.sh`) for the multicast.
 
@@ -51,6 +54,22 @@ fn main() {
     }
     trot.sort_by(f64::total_cmp);
     all.sort_by(f64::total_cmp);
+    let stats = &outcome.controllers[0];
+    // Sorted µs of all ticks and of the trotting ones.
+    let split = |ns: &[u32]| {
+        let mut all: Vec<f64> = ns.iter().map(|&n| n as f64 * 1e-3).collect();
+        let mut trot: Vec<f64> = ns
+            .iter()
+            .zip(&stats.fsm)
+            .filter(|(_, &f)| f == controller_status_t::FSM_LOCOMOTION)
+            .map(|(&n, _)| n as f64 * 1e-3)
+            .collect();
+        all.sort_by(f64::total_cmp);
+        trot.sort_by(f64::total_cmp);
+        (all, trot)
+    };
+    let (command_all, command_trot) = split(&stats.command_ns);
+    let (answer_all, answer_trot) = split(&stats.answer_ns);
     let rtf = duration / wall;
     println!(
         "controller tick while trotting: median {:.0} µs, p99 {:.0} µs ({} ticks)",
@@ -64,6 +83,22 @@ fn main() {
         percentile(&all, 0.99),
         all.len()
     );
+    for (what, trot, all) in [
+        ("state to command published", &command_trot, &command_all),
+        (
+            "state to all four messages published",
+            &answer_trot,
+            &answer_all,
+        ),
+    ] {
+        println!(
+            "{what}: while trotting median {:.0} µs, p99 {:.0} µs; whole scenario median {:.0} µs, p99 {:.0} µs",
+            percentile(trot, 0.5),
+            percentile(trot, 0.99),
+            percentile(all, 0.5),
+            percentile(all, 0.99)
+        );
+    }
     println!(
         "lockstep: {duration} s simulated in {wall:.2} s wall: {rtf:.1}x real time ({} states, {} unanswered)",
         outcome.robot.states_published, outcome.robot.unanswered_states
@@ -72,6 +107,10 @@ fn main() {
         "scenario": "controller/scenarios/default.toml",
         "trot_tick_us": {"median": percentile(&trot, 0.5), "p99": percentile(&trot, 0.99), "n": trot.len()},
         "all_tick_us": {"median": percentile(&all, 0.5), "p99": percentile(&all, 0.99), "n": all.len()},
+        "trot_state_to_command_us": {"median": percentile(&command_trot, 0.5), "p99": percentile(&command_trot, 0.99), "n": command_trot.len()},
+        "all_state_to_command_us": {"median": percentile(&command_all, 0.5), "p99": percentile(&command_all, 0.99), "n": command_all.len()},
+        "trot_tick_and_publish_us": {"median": percentile(&answer_trot, 0.5), "p99": percentile(&answer_trot, 0.99), "n": answer_trot.len()},
+        "all_tick_and_publish_us": {"median": percentile(&answer_all, 0.5), "p99": percentile(&answer_all, 0.99), "n": answer_all.len()},
         "lockstep_real_time_factor": rtf,
         "sim_seconds": duration,
         "wall_seconds": wall,
