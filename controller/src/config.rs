@@ -55,9 +55,12 @@ pub struct FsmConfig {
     /// Time over which a new controller (the WBIC after the stand-up) blends in from the
     /// previous command, s: the torque step at a switch is at most the difference of the two
     /// commands times dt/blend_time. Default 0.25. Inside the trot, each foot's load ramps in
-    /// after touch-down and out before lift-off (`gait.contact_ramp`); the trot scenario test
-    /// bounds the feed-forward step between two commands by 12 N·m over the whole run
-    /// (measured 8.9 N·m; 16 N·m without the load ramp).
+    /// after touch-down and out before lift-off (`gait.contact_ramp`). The documented bound:
+    /// 12 N·m on any joint between two commands, for the feed-forward torque and for the
+    /// whole commanded torque (eq. 9 evaluated at the state answered). The trot scenario test
+    /// checks it through stand-up, stance, trot and stance (measured 8.9 and 9.0 N·m; 16 N·m
+    /// without the load ramp), the on-its-back test through righting, rise and stance
+    /// (0.1 and 2.5 N·m).
     pub blend_time: f64,
     /// Time over which stance moves the torso to its target, s. Default 1.0.
     pub stance_move_time: f64,

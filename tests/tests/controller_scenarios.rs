@@ -66,6 +66,9 @@ struct Timeline {
     commands: Vec<(i64, i64)>,
     /// Feed-forward torques of the enabled commands, in order.
     tau_ff: Vec<[f64; 18]>,
+    /// Joint torque each enabled command asks for at the state it answers (eq. 9: τ_ff plus the
+    /// PD terms on that state's q and q̇), in order.
+    tau: Vec<[f64; 18]>,
 }
 
 fn timeline(o: &Outcome) -> Timeline {
@@ -75,11 +78,14 @@ fn timeline(o: &Outcome) -> Timeline {
         statuses: Vec::new(),
         commands: Vec::new(),
         tau_ff: Vec::new(),
+        tau: Vec::new(),
     };
+    let mut states = std::collections::HashMap::new();
     while let Some(ev) = r.read_event().unwrap() {
         if ev.channel == channels::STATE {
             let s: robot_state_t = ev.decode().unwrap();
             t.robot_modes.push((s.utime, s.mode));
+            states.insert(s.seq, (s.q, s.qd));
         } else if ev.channel == channels::STATUS {
             let s: controller_status_t = ev.decode().unwrap();
             t.statuses.push((s.utime, s));
@@ -88,6 +94,13 @@ fn timeline(o: &Outcome) -> Timeline {
             t.commands.push((c.state_seq, c.utime));
             if c.enable {
                 t.tau_ff.push(c.tau_ff);
+                if let Some((q, qd)) = states.get(&c.state_seq) {
+                    t.tau.push(std::array::from_fn(|j| {
+                        c.tau_ff[j]
+                            + c.kp[j] * (c.q_des[j] - q[j])
+                            + c.kd[j] * (c.qd_des[j] - qd[j])
+                    }));
+                }
             }
         }
     }
@@ -158,17 +171,25 @@ fn trot_forward_at_0_3_m_s_tracks_velocity_without_drifting_sideways() {
     // switch of the trot: the stand-up's command is blended out over fsm.blend_time, and a
     // foot's load ramps in and out with the gait's contact expectation.
     let t = timeline(&o);
-    let step = t
-        .tau_ff
-        .windows(2)
+    let step = largest_step(&t.tau_ff);
+    println!("  largest feed-forward torque step between two commands: {step:.2} N·m");
+    let whole = largest_step(&t.tau);
+    println!(
+        "  largest step of the whole commanded torque (eq. 9 at the answered state): {whole:.2} N·m"
+    );
+    assert!(step <= 12.0, "a torque step of {step} N·m");
+    assert!(whole <= 12.0, "a commanded torque step of {whole} N·m");
+}
+
+/// Largest change of any joint between consecutive entries.
+fn largest_step(xs: &[[f64; 18]]) -> f64 {
+    xs.windows(2)
         .map(|w| {
             (0..18)
                 .map(|j| (w[1][j] - w[0][j]).abs())
                 .fold(0.0, f64::max)
         })
-        .fold(0.0, f64::max);
-    println!("  largest feed-forward torque step between two commands: {step:.2} N·m");
-    assert!(step <= 12.0, "a torque step of {step} N·m");
+        .fold(0.0, f64::max)
 }
 
 #[test]
@@ -448,6 +469,13 @@ fn lying_on_its_back_the_robot_rights_itself_and_stands_up() {
     holds_final_stance(&r, back);
     // Passing upright for a moment while turning over is not standing: no fall reported.
     no_fall(&r);
+    let (ff, all) = (largest_step(&t.tau_ff), largest_step(&t.tau));
+    println!(
+        "largest torque steps between two commands: feed-forward {ff:.2} N·m, whole command \
+         (eq. 9 at the answered state) {all:.2} N·m"
+    );
+    // The same bound as the trot's, through righting, rise and the hand-over to the WBIC.
+    assert!(ff <= 12.0 && all <= 12.0, "torque steps {ff} / {all} N·m");
 }
 
 #[test]
