@@ -108,6 +108,12 @@ pub struct OperatorConfig {
     /// Largest |velocity request| accepted (vx, vy m/s, yaw rate rad/s); the command ramps and
     /// clips further to `[command]`. Default [1.0, 1.0, 1.5].
     pub max_velocity_request: [f64; 3],
+    /// Dead-man time, s of robot time: with no valid LOCOMAN_USER message for this long, a
+    /// non-zero velocity request is set to zero (the trot ramps down and keeps stepping in
+    /// place; the torso offsets stay) and LOCOMAN_STATUS says why. `locoman-teleop` sends at
+    /// 20 Hz, also while replaying a scenario. Not applied when `locoman-controller
+    /// --scenario` drives the controller itself. Default 0.5; 0 turns it off.
+    pub timeout: f64,
 }
 
 impl Default for OperatorConfig {
@@ -115,6 +121,7 @@ impl Default for OperatorConfig {
         OperatorConfig {
             max_torso_offset: [0.06, 0.06, 0.2, 0.3, 0.3, 0.4],
             max_velocity_request: [1.0, 1.0, 1.5],
+            timeout: 0.5,
         }
     }
 }
@@ -261,7 +268,8 @@ impl OperatorConfig {
             0.0,
             5.0,
             "0 ..= 5",
-        )
+        )?;
+        check(s, "operator.timeout", self.timeout, 0.0, 10.0, "0 ..= 10")
     }
 }
 

@@ -70,6 +70,11 @@ pub struct Controller {
     user: UserInput,
     answerer: Option<Answerer>,
     last_utime: Option<i64>,
+    /// A valid operator message arrived since the last tick; robot time of the tick after the
+    /// last one (`operator.timeout`).
+    user_heard: bool,
+    user_heard_at: Option<i64>,
+    operator_is_script: bool,
     qp_failures: u32,
     safety_trips: i64,
     last_error: String,
@@ -194,6 +199,9 @@ impl Controller {
             user: UserInput::default(),
             answerer: None,
             last_utime: None,
+            user_heard: false,
+            user_heard_at: None,
+            operator_is_script: false,
             qp_failures: 0,
             safety_trips: 0,
             last_error: String::with_capacity(256),
@@ -228,6 +236,17 @@ impl Controller {
         self.last_error.push_str(text);
     }
 
+    /// The operator input in force (after the dead-man timeout, `operator.timeout`).
+    pub fn user_input(&self) -> &UserInput {
+        &self.user
+    }
+
+    /// Whether the operator is a script run by the caller (`locoman-controller --scenario`):
+    /// it sends only at its steps and is never lost, so `operator.timeout` does not apply.
+    pub fn set_operator_is_script(&mut self, script: bool) {
+        self.operator_is_script = script;
+    }
+
     /// The outputs of the last tick.
     pub fn outputs(&self) -> &Outputs {
         &self.out
@@ -246,6 +265,7 @@ impl Controller {
             &self.cfg.operator.max_torso_offset,
         ) {
             Ok(u) => {
+                self.user_heard = true;
                 self.user.velocity = u.velocity;
                 self.user.torso_offset = u.torso_offset;
                 if let Some(m) = u.mode {
@@ -269,6 +289,7 @@ impl Controller {
             _ => NOMINAL_DT,
         };
         self.last_utime = Some(state.utime);
+        self.operator_dead_man(state.utime);
         if self.answerer.is_none() {
             // A restarted controller continues above what the robot side has accepted.
             self.answerer = Some(Answerer::starting_at(state.last_command_seq.max(0) + 1));
@@ -358,6 +379,25 @@ impl Controller {
         self.fill_estimate(state);
         self.fill_status(state);
         &self.out
+    }
+
+    /// `operator.timeout`: a velocity request is only good while the operator is heard.
+    fn operator_dead_man(&mut self, now: i64) {
+        if self.user_heard {
+            self.user_heard = false;
+            self.user_heard_at = Some(now);
+        }
+        let timeout = self.cfg.operator.timeout;
+        if self.operator_is_script || timeout <= 0.0 || self.user.velocity == [0.0; 3] {
+            return;
+        }
+        let silent = self
+            .user_heard_at
+            .is_none_or(|t| (now - t) as f64 * 1e-6 > timeout);
+        if silent {
+            self.user.velocity = [0.0; 3];
+            self.set_error("no operator command for operator.timeout: velocity set to zero");
+        }
     }
 
     fn trip(&mut self, reason: DampingReason) {

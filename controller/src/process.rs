@@ -90,6 +90,7 @@ pub fn run(
         ..Default::default()
     };
     let mut stdout = std::io::stdout();
+    controller.set_operator_is_script(scenario.is_some());
     while !stop.load(Ordering::Relaxed) {
         lcm.handle_timeout(Duration::from_millis(20))?;
         while let Ok(state) = states.try_recv() {

@@ -155,3 +155,45 @@ fn a_stand_up_on_its_back_rights_the_trunk_first_and_damps_when_it_stays_tipped(
     );
     assert!(!out.command.enable);
 }
+
+#[test]
+fn a_velocity_request_lapses_to_zero_when_the_operator_falls_silent() {
+    let walk = user_command_t {
+        mode_request: user_command_t::MODE_STANCE,
+        velocity: [0.2, 0.0, 0.1],
+        ..Default::default()
+    };
+    let timeout = ControllerConfig::default().operator.timeout;
+    let ticks_per_timeout = (timeout / 0.0025) as i64;
+    for (case, keepalive, script) in [
+        ("silent", false, false),
+        ("heard every 0.1 s", true, false),
+        ("scripted", false, true),
+    ] {
+        let mut c = Controller::new(&Description::locoman(), ControllerConfig::default()).unwrap();
+        c.set_operator_is_script(script);
+        c.tick(&lying_state(0));
+        c.handle_user(&walk);
+        let mut lapsed_at = None;
+        for seq in 1..3 * ticks_per_timeout {
+            if keepalive && seq % 40 == 0 {
+                c.handle_user(&user_command_t {
+                    mode_request: user_command_t::MODE_NONE,
+                    ..walk.clone()
+                });
+            }
+            let error = c.tick(&lying_state(seq)).status.last_error.clone();
+            if lapsed_at.is_none() && c.user_input().velocity == [0.0; 3] {
+                lapsed_at = Some(seq);
+                assert!(error.contains("operator.timeout"), "{case}: {error}");
+            }
+        }
+        match (case, lapsed_at) {
+            // Heard at tick 1; silent from then on: zero one tick after the timeout.
+            ("silent", Some(seq)) => assert_eq!(seq, 2 + ticks_per_timeout, "{case}"),
+            ("silent", None) => panic!("{case}: the velocity never lapsed"),
+            (_, Some(seq)) => panic!("{case}: velocity set to zero at tick {seq}"),
+            (_, None) => assert_eq!(c.user_input().velocity, walk.velocity, "{case}"),
+        }
+    }
+}

@@ -163,6 +163,27 @@ fn scenario_commands_go_out_at_their_robot_times() {
         (2_000_000, none, [0.0; 3], offset),
         (2_000_000, user_command_t::MODE_PASSIVE, [0.0; 3], offset),
     ];
+    // Every message has the next seq; between the steps the last one is repeated without its
+    // mode request at least every 50 ms of robot time (the controller's dead-man).
+    for (i, cmd) in got.iter().enumerate() {
+        assert_eq!(cmd.seq, i as i64 + 1, "message {i}: {cmd:?}");
+    }
+    for w in got.windows(2) {
+        let gap = w[1].utime - w[0].utime;
+        assert!(gap <= 50_000 + DT, "{gap} µs without a message: {w:?}");
+    }
+    let repeats = |a: &user_command_t, b: &user_command_t| {
+        b.mode_request == none && b.velocity == a.velocity && b.torso_offset == a.torso_offset
+    };
+    let keepalives = got.windows(2).filter(|w| repeats(&w[0], &w[1])).count();
+    let mut steps = vec![got[0].clone()];
+    for w in got.windows(2) {
+        if !repeats(&w[0], &w[1]) {
+            steps.push(w[1].clone());
+        }
+    }
+    assert!(keepalives >= 30, "{keepalives} repeats over 2 s");
+    let got = steps;
     assert_eq!(
         got.len(),
         expected.len(),
@@ -174,7 +195,6 @@ fn scenario_commands_go_out_at_their_robot_times() {
         "the first command carries utime {t0}, not the time of a robot state"
     );
     for (i, (cmd, (at_us, mode, velocity, torso_offset))) in got.iter().zip(expected).enumerate() {
-        assert_eq!(cmd.seq, i as i64 + 1, "step {i}: {cmd:?}");
         assert_eq!(
             cmd.utime - t0,
             at_us,
@@ -194,12 +214,14 @@ fn scenario_commands_go_out_at_their_robot_times() {
         lines[1]
     );
     assert!(
-        lines[2].contains("1.250 s") && lines[2].contains("seq   3"),
+        lines[2].contains("1.250 s") && lines[2].contains(&format!("seq {:3}", got[2].seq)),
         "{}",
         lines[2]
     );
     assert!(
-        stdout.contains("scenario done: 5 commands sent"),
+        stdout.contains(&format!(
+            "scenario done: 5 commands sent ({keepalives} repeated between them)"
+        )),
         "stdout:\n{stdout}"
     );
     let _ = std::fs::remove_file(&path);

@@ -59,7 +59,9 @@ DEVICE may also be a pipe or file of recorded input_event records (24 bytes each
 
 Scenario mode (--scenario FILE): no keyboard. Replays a timed list of commands (TOML, see
 controller/scenarios/default.toml) against the robot clock read from LOCOMAN_STATE, publishing
-each on LOCOMAN_USER when it is due and printing it; exits after the last step. This is for
+each on LOCOMAN_USER when it is due and printing it, and repeating the last one (without its
+mode request) every 50 ms of robot time in between, as the controller's operator.timeout
+expects of a live operator; exits after the last step. This is for
 realtime runs and the real robot: `locoman-controller --scenario FILE` replays in-process
 instead, which is what lockstep runs should use, because only that is deterministic.
 
@@ -71,6 +73,10 @@ instead, which is what lockstep runs should use, because only that is determinis
   --gamepad [DEVICE]       read a gamepad (see above)
   --scenario FILE          replay FILE instead of reading the keyboard
   -h, --help               show this help";
+
+/// Scenario mode repeats the last command at least this often (robot time, µs): the
+/// teleop's 20 Hz, well inside the controller's default `operator.timeout` of 0.5 s.
+const KEEPALIVE_US: i64 = 50_000;
 
 /// Operator velocity limits of DESIGN §6 (real robot): vx, vy m/s, yaw rate rad/s.
 const DEFAULT_MAX_VELOCITY: [f64; 3] = [0.2, 0.2, 0.3];
@@ -1051,6 +1057,11 @@ fn run_scenario(args: &Args, path: &std::path::Path) -> Result<()> {
     let mut last_utime = 0;
     let mut sent = 0usize;
     let mut last_sent: Option<user_command_t> = None;
+    // Every message gets the next seq; between steps the last one is repeated (without its
+    // mode request) every KEEPALIVE_US of robot time, so the controller's operator.timeout
+    // knows the operator is there.
+    let mut seq = 0i64;
+    let mut keepalives = 0usize;
     let mut stdout = std::io::stdout();
     while !scenario.finished() {
         let sig = STOP_SIGNAL.load(Ordering::SeqCst);
@@ -1061,7 +1072,8 @@ fn run_scenario(args: &Args, path: &std::path::Path) -> Result<()> {
             };
             // Stop walking; keep the torso where the scenario last put it.
             stop.utime = last_utime;
-            stop.seq += 1;
+            seq += 1;
+            stop.seq = seq;
             stop.mode_request = user_command_t::MODE_NONE;
             stop.velocity = [0.0; 3];
             lcm.publish_message(channels::USER, &stop)?;
@@ -1084,7 +1096,9 @@ fn run_scenario(args: &Args, path: &std::path::Path) -> Result<()> {
         while let Ok(state) = states.try_recv() {
             let start = *t0.get_or_insert(state.utime);
             last_utime = state.utime;
-            while let Some(cmd) = scenario.due(state.utime) {
+            while let Some(mut cmd) = scenario.due(state.utime) {
+                seq += 1;
+                cmd.seq = seq;
                 lcm.publish_message(channels::USER, &cmd)?;
                 sent += 1;
                 let t = (cmd.utime - start) as f64 * 1e-6;
@@ -1094,6 +1108,16 @@ fn run_scenario(args: &Args, path: &std::path::Path) -> Result<()> {
             }
             if scenario.finished() {
                 break;
+            }
+            if let Some(last) = &mut last_sent {
+                if state.utime - last.utime >= KEEPALIVE_US {
+                    seq += 1;
+                    last.seq = seq;
+                    last.utime = state.utime;
+                    last.mode_request = user_command_t::MODE_NONE;
+                    lcm.publish_message(channels::USER, &*last)?;
+                    keepalives += 1;
+                }
             }
         }
         if t0.is_none() && !warned && started.elapsed() > Duration::from_secs(5) {
@@ -1106,7 +1130,7 @@ fn run_scenario(args: &Args, path: &std::path::Path) -> Result<()> {
             warned = true;
         }
     }
-    println!("scenario done: {sent} commands sent");
+    println!("scenario done: {sent} commands sent ({keepalives} repeated between them)");
     Ok(())
 }
 
