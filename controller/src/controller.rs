@@ -431,15 +431,13 @@ impl Controller {
             }
             (FsmState::Passive | FsmState::Damping(_), _) => {
                 // Stand up first; a locomotion request stays pending until stance.
-                let quat = imu_orientation(state);
-                let righting = (tilt(&quat) > self.cfg.righting.tilt)
-                    .then(|| Righting::start(&self.cfg.righting, &legs_of(&state.q), &quat, 1));
+                // A trunk that is not upright is righted first (see `step`).
                 self.state = FsmState::StandUp(StandUp {
                     t: 0.0,
                     q0: state.q,
                     ticks: 0,
-                    attempts: righting.as_ref().map_or(0, |r| r.attempt),
-                    righting,
+                    attempts: 0,
+                    righting: None,
                 });
                 self.kf_ready = false;
                 self.out.arm = true;
@@ -507,8 +505,19 @@ impl Controller {
                 s.ticks = s.ticks.saturating_add(1);
                 let quat = imu_orientation(state);
                 let rc = &self.cfg.righting;
-                // Fallen over during the rise: right the trunk first.
-                if s.righting.is_none() && tilt(&quat) > self.cfg.fsm.max_tilt {
+                // Not upright at the start, or fallen over during the rise: right the trunk
+                // first.
+                let tipped = if s.t == 0.0 {
+                    rc.tilt
+                } else {
+                    self.cfg.fsm.max_tilt
+                };
+                if s.righting.is_none() && tilt(&quat) > tipped {
+                    if !rc.enabled {
+                        self.trip(DampingReason::NotUpright);
+                        crate::passive_command(state, &mut self.out.command);
+                        return;
+                    }
                     if s.attempts >= rc.attempts {
                         self.trip(DampingReason::RightingFailed);
                         crate::passive_command(state, &mut self.out.command);

@@ -37,6 +37,8 @@ pub enum DampingReason {
     QpFailing,
     /// The stand-up could not right the trunk in `righting.attempts` attempts.
     RightingFailed,
+    /// The trunk is not upright for a stand-up and `righting.enabled` is false.
+    NotUpright,
 }
 
 impl DampingReason {
@@ -49,6 +51,9 @@ impl DampingReason {
             DampingReason::QpFailing => "contact-force QP failing: damping",
             DampingReason::RightingFailed => {
                 "trunk still not upright after righting.attempts self-righting attempts: damping"
+            }
+            DampingReason::NotUpright => {
+                "trunk not upright for a stand-up and righting.enabled = false: damping"
             }
         }
     }

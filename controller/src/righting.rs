@@ -54,6 +54,9 @@ pub struct Keyframe {
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RightingConfig {
+    /// Whether a stand-up may right the trunk. Off, a stand-up with the trunk beyond `tilt`
+    /// (or falling over during the rise) damps instead and says why. Default true.
+    pub enabled: bool,
     /// Largest angle between the trunk's z axis and the vertical that counts as upright,
     /// rad: beyond it the stand-up starts by righting, and righting ends when within it.
     /// Default 0.35 (20°).
@@ -82,6 +85,7 @@ pub struct RightingConfig {
 impl Default for RightingConfig {
     fn default() -> RightingConfig {
         RightingConfig {
+            enabled: true,
             tilt: 0.35,
             kp: [60.0; 3],
             kd: [1.0; 3],

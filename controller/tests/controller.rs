@@ -197,3 +197,23 @@ fn a_velocity_request_lapses_to_zero_when_the_operator_falls_silent() {
         }
     }
 }
+
+#[test]
+fn with_righting_disabled_a_stand_up_on_its_back_damps_and_says_why() {
+    let mut cfg = ControllerConfig::default();
+    cfg.righting.enabled = false;
+    let mut c = Controller::new(&Description::locoman(), cfg).unwrap();
+    c.tick(&on_its_back(0));
+    c.handle_user(&user_command_t {
+        mode_request: user_command_t::MODE_STANCE,
+        ..Default::default()
+    });
+    let out = c.tick(&on_its_back(1));
+    assert_eq!(out.status.fsm_state, controller_status_t::FSM_DAMPING);
+    assert!(!out.command.enable);
+    assert!(
+        out.status.last_error.contains("righting.enabled"),
+        "{}",
+        out.status.last_error
+    );
+}
