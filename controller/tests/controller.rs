@@ -108,16 +108,22 @@ fn on_its_back(seq: i64) -> robot_state_t {
     }
 }
 
-#[test]
-fn a_stand_up_on_its_back_rights_the_trunk_first_and_damps_when_it_stays_tipped() {
-    let cfg = ControllerConfig::default();
-    let r = cfg.righting.clone();
+/// A controller that has seen the robot on its back and been asked for stance.
+fn stance_request_on_its_back(cfg: ControllerConfig) -> Controller {
     let mut c = Controller::new(&Description::locoman(), cfg).unwrap();
     c.tick(&on_its_back(0));
     c.handle_user(&user_command_t {
         mode_request: user_command_t::MODE_STANCE,
         ..Default::default()
     });
+    c
+}
+
+#[test]
+fn a_stand_up_on_its_back_rights_the_trunk_first_and_damps_when_it_stays_tipped() {
+    let cfg = ControllerConfig::default();
+    let r = cfg.righting.clone();
+    let mut c = stance_request_on_its_back(cfg);
     let out = c.tick(&on_its_back(1));
     assert_eq!(out.status.fsm_state, controller_status_t::FSM_STAND_UP);
     // The righting's gains and no feed-forward, not the stand-up's.
@@ -202,12 +208,7 @@ fn a_velocity_request_lapses_to_zero_when_the_operator_falls_silent() {
 fn with_righting_disabled_a_stand_up_on_its_back_damps_and_says_why() {
     let mut cfg = ControllerConfig::default();
     cfg.righting.enabled = false;
-    let mut c = Controller::new(&Description::locoman(), cfg).unwrap();
-    c.tick(&on_its_back(0));
-    c.handle_user(&user_command_t {
-        mode_request: user_command_t::MODE_STANCE,
-        ..Default::default()
-    });
+    let mut c = stance_request_on_its_back(cfg);
     let out = c.tick(&on_its_back(1));
     assert_eq!(out.status.fsm_state, controller_status_t::FSM_DAMPING);
     assert!(!out.command.enable);

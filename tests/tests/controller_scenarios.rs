@@ -378,19 +378,25 @@ fn a_controller_killed_in_stance_leaves_the_robot_damping_and_a_restarted_one_st
     let o = kill_and_restart(7779, "kill-stance", stance, 1600, 12.0);
     let t = timeline(&o);
     let (_, rearmed) = damping_and_rearm(&t, 1600);
-    let back = t
-        .statuses
-        .iter()
-        .find(|(u, s)| *u > rearmed && s.fsm_state == controller_status_t::FSM_STANCE)
-        .expect("back in stance")
-        .0;
-    println!(
-        "in stance {:.2} s after re-arming",
-        (back - rearmed) as f64 * 1e-6
-    );
+    let back = stance_after(&t, rearmed, "re-arming");
     let r = o.report(NOMINAL);
     print("kill in stance and restart", &r);
     holds_final_stance(&r, back);
+}
+
+/// Robot time of the first STANCE status after `after` (µs), printed relative to it.
+fn stance_after(t: &Timeline, after: i64, what: &str) -> i64 {
+    let back = t
+        .statuses
+        .iter()
+        .find(|(u, s)| *u > after && s.fsm_state == controller_status_t::FSM_STANCE)
+        .expect("in stance")
+        .0;
+    println!(
+        "in stance {:.2} s after {what}",
+        (back - after) as f64 * 1e-6
+    );
+    back
 }
 
 /// The final stance of a run started after `after` (µs): height within 1 cm of nominal,
@@ -428,16 +434,7 @@ fn a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_rig
     print("kill mid-trot and restart", &r);
     let fall = r.fall.as_ref().expect("the damped robot falls over");
     println!("fell at {:.2} s: {}", fall.time_s, fall.reason);
-    let back = t
-        .statuses
-        .iter()
-        .find(|(u, s)| *u > rearmed && s.fsm_state == controller_status_t::FSM_STANCE)
-        .expect("back in stance")
-        .0;
-    println!(
-        "in stance {:.2} s after re-arming",
-        (back - rearmed) as f64 * 1e-6
-    );
+    let back = stance_after(&t, rearmed, "re-arming");
     holds_final_stance(&r, back);
     assert!(
         t.statuses
@@ -459,13 +456,7 @@ fn lying_on_its_back_the_robot_rights_itself_and_stands_up() {
     let t = timeline(&o);
     let r = o.report(NOMINAL);
     print("on its back, stand up", &r);
-    let back = t
-        .statuses
-        .iter()
-        .find(|(_, s)| s.fsm_state == controller_status_t::FSM_STANCE)
-        .expect("in stance")
-        .0;
-    println!("in stance {:.2} s after the request", back as f64 * 1e-6);
+    let back = stance_after(&t, 0, "the request");
     holds_final_stance(&r, back);
     // Passing upright for a moment while turning over is not standing: no fall reported.
     no_fall(&r);
