@@ -529,7 +529,6 @@ impl Controller {
                 if let Some(r) = &mut s.righting {
                     match r.step(rc, &quat, dt) {
                         Progress::Moving => {
-                            s.attempts = r.attempt;
                             let r = r.clone();
                             self.righting_command(&r);
                             return;

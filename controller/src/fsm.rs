@@ -71,7 +71,8 @@ pub struct StandUp {
     pub ticks: u32,
     /// The self-righting in progress, if any.
     pub righting: Option<Righting>,
-    /// Self-righting attempts used so far.
+    /// Self-righting attempts used before the running one (which counts its own retries in
+    /// `Righting::attempt`), or in all once it has ended.
     pub attempts: u32,
 }
 

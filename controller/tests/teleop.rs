@@ -37,6 +37,20 @@ fn drain(mut pipe: impl Read + Send + 'static) -> JoinHandle<String> {
     })
 }
 
+/// Starts the tool with `args`, stdin closed, and drains its stdout and stderr on threads.
+fn spawn(args: &[&std::ffi::OsStr]) -> (Child, JoinHandle<String>, JoinHandle<String>) {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .stdin(Stdio::null())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stdout = drain(child.stdout.take().unwrap());
+    let stderr = drain(child.stderr.take().unwrap());
+    (child, stdout, stderr)
+}
+
 /// Every user_command_t on LOCOMAN_USER, in arrival order.
 fn subscribe_users(lcm: &Lcm) -> mpsc::Receiver<user_command_t> {
     let (tx, rx) = mpsc::channel();
@@ -99,18 +113,12 @@ fn scenario_commands_go_out_at_their_robot_times() {
 
     let lcm = Lcm::new(Some(URL)).unwrap();
     let users = subscribe_users(&lcm);
-    let mut child = Command::new(BIN)
-        .arg("--lcm-url")
-        .arg(URL)
-        .arg("--scenario")
-        .arg(&path)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = drain(child.stdout.take().unwrap());
-    let stderr = drain(child.stderr.take().unwrap());
+    let (mut child, stdout, stderr) = spawn(&[
+        "--lcm-url".as_ref(),
+        URL.as_ref(),
+        "--scenario".as_ref(),
+        path.as_os_str(),
+    ]);
 
     // The robot clock starts far from zero and runs at 5 ms per state, about 5x faster than
     // real time: the runner must follow the robot's clock, not its own. Every step time is a
@@ -242,16 +250,12 @@ fn interrupted_scenario_sends_zero_velocity_and_fails() {
     .unwrap();
     let lcm = Lcm::new(Some(URL_INTERRUPTED)).unwrap();
     let users = subscribe_users(&lcm);
-    let mut child = Command::new(BIN)
-        .args(["--lcm-url", URL_INTERRUPTED, "--scenario"])
-        .arg(&path)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = drain(child.stdout.take().unwrap());
-    let stderr = drain(child.stderr.take().unwrap());
+    let (mut child, stdout, stderr) = spawn(&[
+        "--lcm-url".as_ref(),
+        URL_INTERRUPTED.as_ref(),
+        "--scenario".as_ref(),
+        path.as_os_str(),
+    ]);
     let mut got = Vec::new();
     let mut state = robot_state_t::default();
     let deadline = Instant::now() + WAIT;
@@ -610,17 +614,14 @@ fn gamepad_events_become_commands_and_closing_the_device_stops() {
     let lcm = Lcm::new(Some(URL_GAMEPAD)).unwrap();
     let users = subscribe_users(&lcm);
     // Limits that differ per axis and from the defaults: the stick must scale by them.
-    let mut child = Command::new(BIN)
-        .args(["--lcm-url", URL_GAMEPAD, "--max-velocity", "0.1,0.15,0.25"])
-        .arg("--gamepad")
-        .arg(&fifo)
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
-    let stdout = drain(child.stdout.take().unwrap());
-    let stderr = drain(child.stderr.take().unwrap());
+    let (mut child, stdout, stderr) = spawn(&[
+        "--lcm-url".as_ref(),
+        URL_GAMEPAD.as_ref(),
+        "--max-velocity".as_ref(),
+        "0.1,0.15,0.25".as_ref(),
+        "--gamepad".as_ref(),
+        fifo.as_os_str(),
+    ]);
 
     // The write end opens only once the tool has the read end open (ENXIO until then).
     let deadline = Instant::now() + WAIT;

@@ -131,7 +131,7 @@ impl MujocoBackend {
             &pose_joints(pose),
             &[0.0; NUM_JOINTS],
         );
-        self.rest_on_floor();
+        self.lower_to_floor();
         self.gripper_q = [0.0; 2];
         self.gripper_target = [0.0; 2];
         self.noise = Gaussian::new(self.config.noise.seed);
@@ -170,11 +170,15 @@ impl MujocoBackend {
     /// Moves the robot vertically until its lowest geom just touches the floor (the latency
     /// buffer is refilled with the new state).
     pub fn rest_on_floor(&mut self) {
+        self.lower_to_floor();
+        self.fill_samples();
+    }
+
+    fn lower_to_floor(&mut self) {
         let lowest = self.lowest_robot_point();
         self.data.qpos_mut()[2] -= lowest;
         self.data.forward();
         self.refresh_foot_forces();
-        self.fill_samples();
     }
 
     /// Height of the lowest point of the robot's geoms in the current kinematics, m.
