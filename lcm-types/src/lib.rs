@@ -19,6 +19,8 @@ pub use lcm_codec::{DecodeError, EncodeError, Message};
 
 include!(concat!(env!("OUT_DIR"), "/mod.rs"));
 
+pub mod modes;
+
 /// LCM channel names, one per role (DESIGN.md §3). Each carries exactly one type.
 pub mod channels {
     /// `robot_state_t`, robot side → controller, once per control period.
@@ -89,5 +91,159 @@ pub mod joints {
     /// Index of the first joint of the right (0) or left (1) arm.
     pub const fn arm_start(side: usize) -> usize {
         12 + 3 * side
+    }
+
+    /// A leg, in message order.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+    pub enum Leg {
+        FrontRight = 0,
+        FrontLeft = 1,
+        RearRight = 2,
+        RearLeft = 3,
+    }
+
+    impl Leg {
+        pub const ALL: [Leg; NUM_LEGS] = [
+            Leg::FrontRight,
+            Leg::FrontLeft,
+            Leg::RearRight,
+            Leg::RearLeft,
+        ];
+
+        /// Index 0..3 (FR, FL, RR, RL).
+        pub const fn index(self) -> usize {
+            self as usize
+        }
+
+        /// Short name, the prefix of its joints and frames: `"FR"`, `"FL"`, `"RR"`, `"RL"`.
+        pub const fn name(self) -> &'static str {
+            ["FR", "FL", "RR", "RL"][self.index()]
+        }
+
+        /// Name of the foot frame in the robot description.
+        pub const fn foot_frame(self) -> &'static str {
+            ["FR_foot", "FL_foot", "RR_foot", "RL_foot"][self.index()]
+        }
+
+        /// Index of the leg's hip joint in the 18-joint order.
+        pub const fn first_joint(self) -> usize {
+            leg_start(self.index())
+        }
+    }
+
+    /// Which side of the robot: the side of a single-arm mode (`user_command_t.side`), the
+    /// front leg and the arm on it.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+    pub enum Side {
+        Right = 0,
+        Left = 1,
+    }
+
+    impl Side {
+        pub const ALL: [Side; 2] = [Side::Right, Side::Left];
+
+        /// Index 0..1 (right, left).
+        pub const fn index(self) -> usize {
+            self as usize
+        }
+
+        /// `user_command_t.SIDE_*` of this side.
+        pub const fn code(self) -> i8 {
+            match self {
+                Side::Right => crate::locoman::user_command_t::SIDE_RIGHT,
+                Side::Left => crate::locoman::user_command_t::SIDE_LEFT,
+            }
+        }
+
+        /// The side of a `user_command_t.side` code.
+        pub fn from_code(code: i8) -> Option<Side> {
+            Side::ALL.into_iter().find(|s| s.code() == code)
+        }
+
+        /// `"RIGHT"` or `"LEFT"`: the `SIDE_*` constant without its prefix.
+        pub const fn name(self) -> &'static str {
+            ["RIGHT", "LEFT"][self.index()]
+        }
+
+        /// The front leg on this side.
+        pub const fn front_leg(self) -> Leg {
+            match self {
+                Side::Right => Leg::FrontRight,
+                Side::Left => Leg::FrontLeft,
+            }
+        }
+
+        /// The arm on this side's front calf.
+        pub const fn arm(self) -> Arm {
+            match self {
+                Side::Right => Arm::Right,
+                Side::Left => Arm::Left,
+            }
+        }
+    }
+
+    /// A loco-manipulator, mounted on a front calf.
+    #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+    pub enum Arm {
+        /// On the front-right calf; joints 12..14.
+        Right = 0,
+        /// On the front-left calf; joints 15..17.
+        Left = 1,
+    }
+
+    impl Arm {
+        pub const ALL: [Arm; 2] = [Arm::Right, Arm::Left];
+
+        /// Index 0..1 (right, left).
+        pub const fn index(self) -> usize {
+            self as usize
+        }
+
+        /// The side the arm is on.
+        pub const fn side(self) -> Side {
+            match self {
+                Arm::Right => Side::Right,
+                Arm::Left => Side::Left,
+            }
+        }
+
+        /// Short name, the prefix of its joints and frames: `"FR"` or `"FL"` (the calf it is
+        /// mounted on).
+        pub const fn name(self) -> &'static str {
+            self.side().front_leg().name()
+        }
+
+        /// Name of the gripper frame in the robot description.
+        pub const fn gripper_frame(self) -> &'static str {
+            ["FR_gripper", "FL_gripper"][self.index()]
+        }
+
+        /// Index of the arm's first joint in the 18-joint order.
+        pub const fn first_joint(self) -> usize {
+            arm_start(self.index())
+        }
+    }
+
+    #[cfg(test)]
+    mod tests {
+        use super::*;
+
+        #[test]
+        fn legs_and_arms_name_their_joints() {
+            for leg in Leg::ALL {
+                assert_eq!(NAMES[leg.first_joint()], format!("{}_hip", leg.name()));
+                assert!(leg.foot_frame().starts_with(leg.name()));
+            }
+            for arm in Arm::ALL {
+                assert_eq!(NAMES[arm.first_joint()], format!("{}_arm_j1", arm.name()));
+                assert_eq!(arm.side().arm(), arm);
+                assert!(arm.gripper_frame().starts_with(arm.name()));
+            }
+            for side in Side::ALL {
+                assert_eq!(Side::from_code(side.code()), Some(side));
+                assert_eq!(side.arm().name(), side.front_leg().name());
+            }
+            assert_eq!(Side::from_code(7), None);
+        }
     }
 }
