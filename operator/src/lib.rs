@@ -1,0 +1,1 @@
+//! Operator input for the LocoMan controller (being moved here from the controller crate).

@@ -1,0 +1,1 @@
+//! Helpers shared by the tests and benchmarks of the workspace (being gathered here).
