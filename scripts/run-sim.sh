@@ -32,7 +32,7 @@ done
 
 scripts/setup.sh
 echo "[run-sim] building (release)"
-cargo build --release --quiet -p locoman-sim -p locoman-controller
+cargo build --release --quiet -p locoman-sim -p locoman-controller -p locoman-report
 
 out="${out:-target/run-sim/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$out"

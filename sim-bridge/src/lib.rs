@@ -59,7 +59,6 @@ pub mod backend;
 pub mod config;
 pub mod model;
 pub mod noise;
-pub mod report;
 pub mod snapshot;
 
 pub use backend::MujocoBackend;

@@ -1,7 +1,7 @@
 //! The whole system in one test process: the MuJoCo robot side (`node::run` over
 //! `MujocoBackend`), the controller loop (`locoman_controller::process::run`), and a recorder
 //! writing every message to an LCM log, each on its own thread and LCM instance over udpm, as
-//! separate processes would be. The log is then analysed with `locoman_sim::report`.
+//! separate processes would be. The log is then analysed with `locoman_report`.
 //!
 //! Lockstep pacing keeps runs deterministic. A controller "kill" is its loop stopping after a
 //! given number of answered states; a restart is a new controller loop (new process state,
@@ -18,10 +18,10 @@ use locoman_controller::process::{self, LoopOptions, LoopStats};
 use locoman_controller::scenario::Scenario;
 use locoman_controller::{Controller, ControllerConfig};
 use locoman_description::Description;
+use locoman_report::{analyze, Report, ReportOptions};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, CommandDrop, NodeConfig, Pacing, RunStats};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
-use locoman_sim::report::{analyze, Report, ReportOptions};
 use locoman_sim::{MujocoBackend, SimConfig};
 
 /// The controller configuration of simulated runs (`controller/config/sim.toml`).

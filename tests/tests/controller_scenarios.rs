@@ -1,13 +1,13 @@
 //! Acceptance scenarios of the controller in MuJoCo, closed loop over LCM, lockstep (so each
 //! run is deterministic): stand-up and stance, trotting, turning, trotting in place, the state
 //! estimator against the simulator's ground truth, pushes, lost commands, and a controller
-//! killed mid-trot and restarted. Metrics come from `locoman_sim::report` on the run's log, the
+//! killed mid-trot and restarted. Metrics come from `locoman_report` on the run's log, the
 //! same code as `scripts/run-sim.sh`'s summary.
 
 use std::path::PathBuf;
 
 use lcm::log::Reader;
-use locoman_sim::report::Report;
+use locoman_report::Report;
 use locoman_sim::Push;
 use locoman_tests::closed_loop::{ClosedLoop, ControllerRun, Outcome};
 use locoman_types::channels;

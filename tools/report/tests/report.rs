@@ -1,20 +1,21 @@
-//! The run report (`locoman_sim::report`, `locoman-report`) on synthetic logs whose metrics
+//! The run report (`locoman_report`, `locoman-report`) on synthetic logs whose metrics
 //! are known by construction: 3 s of stance at the nominal height, then 5 s of locomotion at a
 //! commanded 0.3 m/s and 0.2 rad/s with the truth at 0.28 m/s, 0.18 rad/s and a 0.02 m/s
 //! lateral drift, and an estimate in a rigidly moved world frame with a known drift.
 
 use std::f64::consts::PI;
+use std::ffi::OsStr;
 use std::path::Path;
 use std::process::Command;
 
 use lcm::log::Writer;
-use locoman_sim::report::{
+use locoman_report::{
     analyze, write_outputs, ReportError, ReportOptions, Thresholds, OUTPUT_FILES,
 };
-use locoman_types::channels;
 use locoman_types::locoman::{
     controller_status_t, estimator_state_t, robot_state_t, sim_truth_t, user_command_t,
 };
+use locoman_types::{channels, Message};
 
 const DT_US: i64 = 2_500;
 const TICKS: i64 = 3_200; // 8 s at 400 Hz
@@ -201,12 +202,35 @@ fn write_log(path: &Path, variant: Variant) {
     w.flush().unwrap();
 }
 
+/// Runs `locoman-report`: its exit status, stdout and stderr.
+fn run_binary<S: AsRef<OsStr>>(args: impl IntoIterator<Item = S>) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_locoman-report"))
+        .args(args)
+        .output()
+        .unwrap();
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    (out.status.code(), text(&out.stdout), text(&out.stderr))
+}
+
+/// `locoman-report LOG --out DIR FLAGS…`.
+fn report_of(log: &Path, out_dir: &Path, flags: &[&str]) -> (Option<i32>, String, String) {
+    let args = [log.as_os_str(), "--out".as_ref(), out_dir.as_os_str()];
+    run_binary(args.into_iter().chain(flags.iter().map(OsStr::new)))
+}
+
 fn close(what: &str, got: f64, want: f64, tol: f64) {
     assert!(
         (got - want).abs() <= tol,
         "{what}: got {got}, want {want} ± {tol} (off by {:e})",
         got - want
     );
+}
+
+/// A log of one message.
+fn write_one<M: Message>(path: &Path, channel: &str, m: &M) {
+    let mut w = Writer::create(path).unwrap();
+    w.write_message(1, channel, m).unwrap();
+    w.flush().unwrap();
 }
 
 fn synthetic_log(dir: &Path, variant: Variant) -> std::path::PathBuf {
@@ -411,17 +435,9 @@ fn the_binary_prints_the_table_and_writes_every_file() {
     let dir = tempfile::tempdir().unwrap();
     let log = synthetic_log(dir.path(), Variant::default());
     let out_dir = dir.path().join("report");
-    let out = Command::new(env!("CARGO_BIN_EXE_locoman-report"))
-        .arg(&log)
-        .arg("--out")
-        .arg(&out_dir)
-        .arg("--check")
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let (status, stdout, stderr) = report_of(&log, &out_dir, &["--check"]);
     // The estimator's drift fails its check (see above): exit status 2.
-    assert_eq!(out.status.code(), Some(2), "{stdout}\n{stderr}");
+    assert_eq!(status, Some(2), "{stdout}\n{stderr}");
     assert!(stdout.contains("| metric"), "{stdout}");
     assert!(stdout.contains("loco 1: lateral drift"), "{stdout}");
     for name in OUTPUT_FILES {
@@ -487,14 +503,8 @@ fn a_missing_log_is_a_clear_error() {
         "{msg}"
     );
 
-    let out = Command::new(env!("CARGO_BIN_EXE_locoman-report"))
-        .arg(&missing)
-        .arg("--out")
-        .arg(dir.path().join("out"))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let (status, _, stderr) = report_of(&missing, &dir.path().join("out"), &[]);
+    assert_eq!(status, Some(1), "{stderr}");
     assert!(stderr.contains("cannot open log"), "{stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
@@ -523,14 +533,8 @@ fn a_truncated_log_is_a_clear_error_unless_allowed() {
     );
     assert!(err.to_string().contains("truncated log"), "{err}");
 
-    let out = Command::new(env!("CARGO_BIN_EXE_locoman-report"))
-        .arg(&log)
-        .arg("--out")
-        .arg(dir.path().join("out"))
-        .output()
-        .unwrap();
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    let (status, _, stderr) = report_of(&log, &dir.path().join("out"), &[]);
+    assert_eq!(status, Some(1), "{stderr}");
     assert!(
         stderr.contains("--allow-truncated") && !stderr.contains("panicked"),
         "{stderr}"
@@ -560,22 +564,14 @@ fn logs_that_are_not_run_logs_are_clear_errors() {
 
     // A log without the simulator's ground truth.
     let empty = dir.path().join("no-truth.lcmlog");
-    let mut w = Writer::create(&empty).unwrap();
-    w.write_message(1, channels::STATE, &robot_state_t::default())
-        .unwrap();
-    w.flush().unwrap();
-    drop(w);
+    write_one(&empty, channels::STATE, &robot_state_t::default());
     let err = analyze(&empty, &ReportOptions::default()).unwrap_err();
     assert!(matches!(err, ReportError::NoData { .. }), "{err:?}");
     assert!(err.to_string().contains("LOCOMAN_SIM_TRUTH"), "{err}");
 
     // A known channel carrying another type.
     let wrong = dir.path().join("wrong-type.lcmlog");
-    let mut w = Writer::create(&wrong).unwrap();
-    w.write_message(1, channels::SIM_TRUTH, &robot_state_t::default())
-        .unwrap();
-    w.flush().unwrap();
-    drop(w);
+    write_one(&wrong, channels::SIM_TRUTH, &robot_state_t::default());
     let err = analyze(&wrong, &ReportOptions::default()).unwrap_err();
     assert!(matches!(err, ReportError::Decode { .. }), "{err:?}");
 
@@ -586,4 +582,77 @@ fn logs_that_are_not_run_logs_are_clear_errors() {
     };
     let err = analyze(&empty, &bad).unwrap_err();
     assert!(err.to_string().contains("nominal_height_m"), "{err}");
+}
+
+#[test]
+fn help_lists_every_flag_and_exits_zero() {
+    let (status, stdout, stderr) = run_binary(["--help"]);
+    assert_eq!(status, Some(0), "{stderr}");
+    for flag in [
+        "--out",
+        "--title",
+        "--nominal-height",
+        "--check",
+        "--font",
+        "--allow-truncated",
+        "Exit status",
+    ] {
+        assert!(stdout.contains(flag), "{flag} missing from\n{stdout}");
+    }
+}
+
+#[test]
+fn bad_command_lines_exit_one_and_name_the_flag() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = synthetic_log(dir.path(), Variant::default());
+    let log = log.to_str().unwrap();
+    let out = dir.path().join("out");
+    let out = out.to_str().unwrap();
+    for (args, want) in [
+        (
+            vec![log, "--out", out, "--nominal-height", "tall"],
+            "--nominal-height",
+        ),
+        (
+            vec![log, "--out", out, "--nominal-height", "-0.2"],
+            "positive",
+        ),
+        (
+            vec![log, "--out", out, "--nominal-height"],
+            "--nominal-height",
+        ),
+        (vec![log], "--out"),
+        (vec!["--out", out], "RUN.lcmlog"),
+        (vec![log, log, "--out", out], log),
+        (vec![log, "--out", out, "--frobnicate"], "--frobnicate"),
+    ] {
+        let (status, stdout, stderr) = run_binary(&args);
+        // 1, not 2: exit status 2 is a failed --check.
+        assert_eq!(status, Some(1), "{args:?}: {stderr}");
+        assert!(stderr.contains(want), "{args:?}: {want:?} not in {stderr}");
+        assert!(stdout.is_empty(), "{args:?}: {stdout}");
+    }
+    assert!(
+        !Path::new(out).exists(),
+        "nothing is written on a bad command line"
+    );
+}
+
+#[test]
+fn the_nominal_height_flag_sets_the_reference_of_the_height_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let log = synthetic_log(dir.path(), Variant::default());
+    let out = dir.path().join("out");
+    let flags = ["--nominal-height", "0.27", "--title", "synthetic"];
+    let (status, _, stderr) = report_of(&log, &out, &flags);
+    assert_eq!(status, Some(0), "{stderr}");
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(json["options"]["nominal_height_m"].as_f64(), Some(0.27));
+    assert_eq!(json["options"]["title"].as_str(), Some("synthetic"));
+    // The trunk stands at 0.28 m: 1 cm above the nominal height.
+    let mean = json["stance"][0]["mean_height_error_m"].as_f64().unwrap();
+    close("mean height error", mean, NOMINAL - 0.27, 1e-9);
+    let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
+    assert!(md.starts_with("# LocoMan run report: synthetic"), "{md}");
 }
