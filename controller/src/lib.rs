@@ -26,12 +26,10 @@ pub mod controller;
 pub mod estimation;
 pub mod fsm;
 pub mod gait;
-pub mod gamepad;
 pub mod kinematics;
 pub mod process;
 mod range;
 pub mod righting;
-pub mod scenario;
 pub mod wbic;
 
 pub use config::ControllerConfig;

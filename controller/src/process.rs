@@ -10,10 +10,10 @@ use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
+use locoman_operator::scenario::Scenario;
 use locoman_types::channels;
 use locoman_types::locoman::{controller_status_t, estop_t, robot_state_t, user_command_t};
 
-use crate::scenario::Scenario;
 use crate::Controller;
 
 /// How the loop runs.

@@ -15,9 +15,9 @@ use std::time::Duration;
 
 use lcm::Lcm;
 use locoman_controller::process::{self, LoopOptions, LoopStats};
-use locoman_controller::scenario::Scenario;
 use locoman_controller::{Controller, ControllerConfig};
 use locoman_description::Description;
+use locoman_operator::scenario::Scenario;
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, CommandDrop, NodeConfig, Pacing, RunStats};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};

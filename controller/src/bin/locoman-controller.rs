@@ -9,9 +9,9 @@ use std::time::Duration;
 
 use anyhow::{bail, Context, Result};
 use locoman_controller::process::{self, LoopOptions};
-use locoman_controller::scenario::Scenario;
 use locoman_controller::{Controller, ControllerConfig};
 use locoman_description::Description;
+use locoman_operator::scenario::Scenario;
 
 const USAGE: &str = "\
 usage: locoman-controller [--lcm-url URL] [--config FILE] [--scenario FILE] [--max-states N]

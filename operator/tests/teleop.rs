@@ -1,6 +1,6 @@
 //! Runs the built `locoman-teleop`: scenario replay against a robot clock published here, the
-//! keyboard mode driven through a pseudo-terminal, the gamepad mode fed recorded evdev events
-//! through a FIFO, and the command line. The LCM tests run in
+//! keyboard mode driven through a pseudo-terminal (keys, quit keys, SIGINT and SIGTERM), the
+//! gamepad mode fed recorded evdev events through a FIFO, and the command line. The LCM tests run in
 //! private network namespaces (`lcm::netns`) on their own port, so they never touch a real
 //! network or a running stack.
 
@@ -25,6 +25,7 @@ const URL_KEYS: &str = "udpm://239.255.76.67:7763?ttl=0";
 const URL_SIGTERM: &str = "udpm://239.255.76.67:7764?ttl=0";
 const URL_QUIT_KEYS: &str = "udpm://239.255.76.67:7765?ttl=0";
 const URL_GAMEPAD: &str = "udpm://239.255.76.67:7766?ttl=0";
+const URL_SIGINT: &str = "udpm://239.255.76.67:7767?ttl=0";
 const BIN: &str = env!("CARGO_BIN_EXE_locoman-teleop");
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -543,25 +544,49 @@ fn keyboard_keys_become_commands_and_quit_restores_the_terminal() {
     assert!(stdout.contains("sent zero velocity"), "stdout:\n{stdout}");
 }
 
+/// A stop signal in keyboard mode ends the tool as a quit key does: one last message with zero
+/// velocity (the torso offsets kept), the terminal as it was, "signal; sent zero velocity" on
+/// stdout, and exit status 0.
+fn signal_ends_keyboard_mode_cleanly(url: &str, signal: libc::c_int) {
+    let mut kb = Keyboard::start(url);
+    kb.type_keys(b"wwei");
+    kb.wait_for("a velocity", |m| {
+        m.velocity == [0.1, 0.0, -0.1] && m.torso_offset[0] == 0.01
+    });
+    // SAFETY: signalling our own child.
+    assert_eq!(unsafe { libc::kill(kb.child.id() as i32, signal) }, 0);
+    let status = kb.wait_exit();
+    let (stdout, stderr) = kb.output();
+    assert_eq!(status.code(), Some(0), "{status}\nstderr:\n{stderr}");
+    let last = kb.log.last().unwrap();
+    assert_eq!(last.velocity, [0.0; 3], "{last:?}");
+    assert_eq!(last.torso_offset, [0.01, 0.0, 0.0, 0.0, 0.0, 0.0]);
+    assert_eq!(last.mode_request, user_command_t::MODE_NONE);
+    kb.assert_terminal_restored();
+    kb.assert_seq_contiguous();
+    assert!(
+        stdout.contains(&format!(
+            "locoman-teleop: signal; sent zero velocity (seq {}) on LOCOMAN_USER",
+            last.seq
+        )),
+        "stdout:\n{stdout}"
+    );
+}
+
 #[test]
 fn sigterm_sends_zero_velocity_and_restores_the_terminal() {
     if !lcm::netns::enter_or_reexec("sigterm_sends_zero_velocity_and_restores_the_terminal") {
         return;
     }
-    let mut kb = Keyboard::start(URL_SIGTERM);
-    kb.type_keys(b"wwe");
-    kb.wait_for("a velocity", |m| m.velocity == [0.1, 0.0, -0.1]);
-    // SAFETY: signalling our own child.
-    assert_eq!(
-        unsafe { libc::kill(kb.child.id() as i32, libc::SIGTERM) },
-        0
-    );
-    let status = kb.wait_exit();
-    let (_, stderr) = kb.output();
-    assert!(status.success(), "{status}\nstderr:\n{stderr}");
-    assert_eq!(kb.log.last().unwrap().velocity, [0.0; 3]);
-    kb.assert_terminal_restored();
-    kb.assert_seq_contiguous();
+    signal_ends_keyboard_mode_cleanly(URL_SIGTERM, libc::SIGTERM);
+}
+
+#[test]
+fn sigint_sends_zero_velocity_and_restores_the_terminal() {
+    if !lcm::netns::enter_or_reexec("sigint_sends_zero_velocity_and_restores_the_terminal") {
+        return;
+    }
+    signal_ends_keyboard_mode_cleanly(URL_SIGINT, libc::SIGINT);
 }
 
 #[test]
@@ -584,7 +609,7 @@ fn ctrl_c_and_esc_quit_like_x() {
 // ------------------------------------------------------------------------------------------
 // Gamepad mode, fed through a FIFO
 
-use locoman_controller::gamepad::{
+use locoman_operator::gamepad::{
     InputEvent, ABS_HAT0X, ABS_HAT0Y, ABS_RX, ABS_Y, BTN_EAST, BTN_NORTH, BTN_SOUTH, EV_ABS,
     EV_KEY, EV_SYN, SYN_REPORT,
 };
@@ -843,7 +868,7 @@ fn help_works_and_bad_arguments_fail_with_a_message() {
         let (status, stdout, _) = run(&[flag]);
         assert!(status.success(), "{flag}: {status}");
         for needle in [
-            "usage: locoman-teleop",
+            "Usage: locoman-teleop",
             "--scenario FILE",
             "--max-velocity VX,VY,WZ",
             "--lcm-url URL",
@@ -861,9 +886,9 @@ fn help_works_and_bad_arguments_fail_with_a_message() {
     let missing = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("no-such-scenario.toml");
     let missing = missing.to_str().unwrap();
     for (args, needle) in [
-        (&["--frobnicate"][..], "unknown argument \"--frobnicate\""),
+        (&["--frobnicate"][..], "unexpected argument '--frobnicate'"),
         (&["--max-velocity", "0.3"], "three positive numbers"),
-        (&["--lcm-url"], "--lcm-url needs a URL"),
+        (&["--lcm-url"], "a value is required for '--lcm-url <URL>'"),
         (&["--scenario", missing], "no-such-scenario.toml"),
         // Keyboard mode refuses to start without a terminal rather than misread stdin.
         (&["--lcm-url", "memq://"], "stdin is not a terminal"),

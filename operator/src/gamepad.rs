@@ -1,6 +1,11 @@
 //! Gamepad input for `locoman-teleop`, read straight from a Linux evdev device
 //! (`/dev/input/eventN`) with `libc`: no udev, no gamepad crate.
 //!
+//! The device side is three read-only ioctls (key bits, axis ranges, name) and a non-blocking
+//! `read`; the `evdev` crate would replace about sixty lines of them with a larger dependency
+//! whose event stream only comes from real devices, while every layer here also reads a pipe
+//! or a file of recorded events, which is how the teleop is tested without `/dev/input`.
+//!
 //! Three layers, each usable on its own:
 //! - [`EventReader`] splits any byte stream ([`std::io::Read`]: a device, a pipe, a file of
 //!   recorded events, a test buffer) into [`InputEvent`]s, keeping a partial event for the next
@@ -30,7 +35,7 @@
 //! leaves the velocity to other inputs (the keyboard, a mode request that zeroes it).
 //!
 //! ```
-//! use locoman_controller::gamepad::{self, EventReader, Gamepad, InputEvent, PadAction, PadState};
+//! use locoman_operator::gamepad::{self, EventReader, Gamepad, InputEvent, PadAction, PadState};
 //!
 //! // Left stick fully up, then a frame end: recorded bytes as a device would deliver them.
 //! let mut bytes = Vec::new();
@@ -53,6 +58,8 @@ use std::io::{self, Read};
 use std::os::fd::AsRawFd;
 use std::os::unix::fs::OpenOptionsExt;
 use std::path::{Path, PathBuf};
+
+use locoman_types::modes::ModeId;
 
 pub const EV_SYN: u16 = 0x00;
 pub const EV_KEY: u16 = 0x01;
@@ -361,21 +368,13 @@ impl Gamepad {
 // ------------------------------------------------------------------------------------------
 // Mapping
 
-/// A mode the gamepad asks for.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum PadMode {
-    Passive,
-    Stance,
-    Locomotion,
-}
-
 /// What a frame asks the teleop to do, in the order given.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PadAction {
     /// Set the velocity (vx, vy m/s, yaw rate rad/s), already within the limits given to [`map`].
     Velocity([f64; 3]),
     /// Request a mode (on a button's press edge).
-    Mode(PadMode),
+    Mode(ModeId),
     /// One torso offset step on axis 0 (x), 1 (y) or 2 (z), in direction `sign`.
     TorsoStep { axis: usize, sign: f64 },
     /// Zero all torso offsets.
@@ -405,9 +404,9 @@ pub fn map(prev: &PadState, now: &PadState, max_velocity: [f64; 3], out: &mut Ve
     }
     let pressed = |b: u16| now.held(b) && !prev.held(b);
     for (button, mode) in [
-        (BTN_NORTH, PadMode::Locomotion),
-        (BTN_SOUTH, PadMode::Stance),
-        (BTN_EAST, PadMode::Passive),
+        (BTN_NORTH, ModeId::Locomotion),
+        (BTN_SOUTH, ModeId::Stance),
+        (BTN_EAST, ModeId::Passive),
     ] {
         if pressed(button) {
             out.push(PadAction::Mode(mode));
@@ -889,25 +888,22 @@ mod tests {
     fn mode_buttons_fire_on_the_press_edge_only() {
         let rest = PadState::default();
         let north = frame(|s| s.buttons = bit(BTN_NORTH));
-        assert_eq!(
-            mapped(&rest, &north),
-            [PadAction::Mode(PadMode::Locomotion)]
-        );
+        assert_eq!(mapped(&rest, &north), [PadAction::Mode(ModeId::Locomotion)]);
         assert_eq!(mapped(&north, &north), [], "held: nothing more");
         assert_eq!(mapped(&north, &rest), [], "release: nothing");
         let south = frame(|s| s.buttons = bit(BTN_SOUTH));
-        assert_eq!(mapped(&rest, &south), [PadAction::Mode(PadMode::Stance)]);
+        assert_eq!(mapped(&rest, &south), [PadAction::Mode(ModeId::Stance)]);
         // East pressed while north is held: only the new press counts.
         let north_east = frame(|s| s.buttons = bit(BTN_NORTH) | bit(BTN_EAST));
         assert_eq!(
             mapped(&north, &north_east),
-            [PadAction::Mode(PadMode::Passive)]
+            [PadAction::Mode(ModeId::Passive)]
         );
         // All three at once: passive comes last, so it is the request that stays pending.
         let all = frame(|s| s.buttons = bit(BTN_NORTH) | bit(BTN_EAST) | bit(BTN_SOUTH));
         assert_eq!(
             mapped(&rest, &all).last(),
-            Some(&PadAction::Mode(PadMode::Passive))
+            Some(&PadAction::Mode(ModeId::Passive))
         );
         // Start is not mapped.
         assert_eq!(mapped(&rest, &frame(|s| s.buttons = bit(BTN_START))), []);

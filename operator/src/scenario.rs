@@ -6,7 +6,7 @@
 //! # Stand up, trot forward, turn, stand still.
 //! [[step]]
 //! at = 0.0              # s after the first robot state
-//! mode = "stance"       # passive | stance | locomotion | none (default: none = keep)
+//! mode = "stance"       # a mode key (passive, stance, locomotion, ...) or none (default: keep)
 //!
 //! [[step]]
 //! at = 4.0
@@ -24,6 +24,7 @@
 use std::path::Path;
 
 use locoman_types::locoman::user_command_t;
+use locoman_types::modes::ModeId;
 use serde::Deserialize;
 
 /// Errors of loading a scenario.
@@ -87,18 +88,19 @@ pub struct Scenario {
     seq: i64,
 }
 
-fn mode_code(name: &str) -> Option<i8> {
-    Some(match name {
-        "none" => user_command_t::MODE_NONE,
-        "passive" => user_command_t::MODE_PASSIVE,
-        "stance" => user_command_t::MODE_STANCE,
-        "locomotion" => user_command_t::MODE_LOCOMOTION,
-        "single_foot_manipulation" => user_command_t::MODE_SINGLE_FOOT_MANIPULATION,
-        "single_gripper_manipulation" => user_command_t::MODE_SINGLE_GRIPPER_MANIPULATION,
-        "bimanual_manipulation" => user_command_t::MODE_BIMANUAL_MANIPULATION,
-        "loco_manipulation" => user_command_t::MODE_LOCO_MANIPULATION,
-        _ => return None,
-    })
+/// The `mode_request` of a step's `mode`: a [`ModeId`] key, or `none` (keep the mode).
+fn mode_request(key: &str) -> Option<i8> {
+    if key == "none" {
+        return Some(user_command_t::MODE_NONE);
+    }
+    ModeId::from_key(key).map(ModeId::request)
+}
+
+/// The `mode` values a step may have, for the error that refuses another one.
+fn mode_keys() -> String {
+    let mut keys: Vec<&str> = ModeId::ALL.iter().map(|m| m.key()).collect();
+    keys.push("none");
+    keys.join(", ")
 }
 
 impl Scenario {
@@ -130,16 +132,8 @@ impl Scenario {
             last_at = s.at;
             let mode = match &s.mode {
                 None => user_command_t::MODE_NONE,
-                Some(m) => mode_code(m).ok_or_else(|| {
-                    err(
-                        i,
-                        format!(
-                            "unknown mode {m:?} (passive, stance, locomotion, \
-                             single_foot_manipulation, single_gripper_manipulation, \
-                             bimanual_manipulation, loco_manipulation, none)"
-                        ),
-                    )
-                })?,
+                Some(m) => mode_request(m)
+                    .ok_or_else(|| err(i, format!("unknown mode {m:?} ({})", mode_keys())))?,
             };
             if let Some(v) = s.velocity {
                 velocity = v;
@@ -246,12 +240,15 @@ mod tests {
     #[test]
     fn the_shipped_scenarios_parse() {
         for (name, text) in [
-            ("default", include_str!("../scenarios/default.toml")),
-            ("trot", include_str!("../scenarios/trot.toml")),
-            ("turn", include_str!("../scenarios/turn.toml")),
+            (
+                "default",
+                include_str!("../../controller/scenarios/default.toml"),
+            ),
+            ("trot", include_str!("../../controller/scenarios/trot.toml")),
+            ("turn", include_str!("../../controller/scenarios/turn.toml")),
             (
                 "trot-in-place",
-                include_str!("../scenarios/trot-in-place.toml"),
+                include_str!("../../controller/scenarios/trot-in-place.toml"),
             ),
         ] {
             let s = Scenario::from_toml_str(text, name).unwrap();
