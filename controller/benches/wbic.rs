@@ -15,10 +15,12 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use locoman_controller::wbic::{
-    Arm, ContactQp, Leg, OperationMode, Task, TaskKind, TaskTarget, Wbic, WbicConfig, WbicInput,
+    ContactQp, Task, TaskKind, TaskTarget, Wbic, WbicConfig, WbicInput,
 };
 use locoman_description::Description;
 use locoman_model::{frame_jacobian, update, Data, Model, TaskFrames};
+use locoman_types::joints::{Arm, Leg};
+use locoman_types::modes::ModeId;
 use nalgebra::{Matrix3, Matrix6, Matrix6xX, SMatrix, Vector3, Vector6};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -121,17 +123,17 @@ fn main() {
     let mut wbic = Wbic::new(&desc, WbicConfig::default()).unwrap();
     let mut rng = StdRng::seed_from_u64(5);
     let states: Vec<_> = (0..STATES).map(|_| near_stand(&wbic, &mut rng)).collect();
-    let cases: [(&str, [bool; 4], OperationMode); 3] = [
-        ("4 stance feet (stance)", [true; 4], OperationMode::Stance),
+    let cases: [(&str, [bool; 4], ModeId); 3] = [
+        ("4 stance feet (stance)", [true; 4], ModeId::Stance),
         (
             "3 stance feet (single-foot manipulation)",
             [false, true, true, true],
-            OperationMode::SingleFootManipulation,
+            ModeId::SingleFootManipulation,
         ),
         (
             "2 stance feet (trot)",
             [true, false, false, true],
-            OperationMode::Locomotion,
+            ModeId::Locomotion,
         ),
     ];
     let mut rows = Vec::new();

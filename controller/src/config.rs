@@ -2,7 +2,7 @@
 //!
 //! ```toml
 //! [fsm]          # state machine, stand-up, safety checks        (FsmConfig)
-//! [righting]     # self-righting before a stand-up                (righting::RightingConfig)
+//! [righting]     # self-righting before a stand-up                (modes::righting::RightingConfig)
 //! [operator]     # limits on operator input                       (OperatorConfig)
 //! [command]      # velocity command limits and ramps              (gait::CommandConfig)
 //! [gait]         # trot timing, swing height, footholds           (gait::GaitConfig)
@@ -14,15 +14,46 @@
 //! errors; every value is range-checked on load, and errors name the file, the key and the
 //! allowed range. `controller/config/sim.toml` is the configuration of the simulated runs.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
 
 use crate::estimation::EstimatorConfig;
 use crate::gait::{CommandConfig, GaitConfig};
-use crate::range::Range;
-use crate::righting::RightingConfig;
-use crate::wbic::{ConfigError, WbicConfig};
+use crate::modes::righting::RightingConfig;
+use crate::range::check_fields;
+pub use crate::range::Range;
+use crate::wbic::WbicConfig;
+
+/// A configuration that could not be read, parsed or validated.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// Not valid TOML, an unknown table or key, or a value of the wrong type. `message` is the
+    /// TOML parser's text: line, column, the offending line and what was expected.
+    #[error("{source_name}: {message}")]
+    Parse {
+        source_name: String,
+        message: String,
+    },
+    /// A value outside its allowed range (NaN and ±inf are outside every range). `key` is the
+    /// full TOML path with the array index, e.g. `modes.locomotion.stance_leg_kp[1]`. `range`
+    /// reads `a ..= b` (both ends allowed), `a <..= b` (a excluded), `a ..< b` (b excluded),
+    /// `a <..< b` (both excluded).
+    #[error("{source_name}: `{key}` = {value} is out of range (allowed: {range})")]
+    OutOfRange {
+        source_name: String,
+        key: String,
+        value: f64,
+        range: Range,
+    },
+    /// The file could not be read.
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
 
 /// The whole file.
 #[derive(Debug, Clone, Default, PartialEq, Deserialize)]
@@ -126,150 +157,34 @@ impl Default for OperatorConfig {
     }
 }
 
-fn check(
-    source: &str,
-    key: &str,
-    value: f64,
-    lo: f64,
-    hi: f64,
-    range: &'static str,
-) -> Result<(), ConfigError> {
-    crate::range::check(source, key, value, &Range::closed(lo, hi, range))
-}
-
-fn check_each(
-    source: &str,
-    key: &str,
-    values: &[f64],
-    lo: f64,
-    hi: f64,
-    range: &'static str,
-) -> Result<(), ConfigError> {
-    crate::range::check_each(source, key, values, &Range::closed(lo, hi, range))
-}
-
 impl FsmConfig {
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        check(
-            s,
-            "fsm.stand_up_duration",
-            self.stand_up_duration,
-            0.2,
-            10.0,
-            "0.2 ..= 10",
-        )?;
-        check(
-            s,
-            "fsm.stand_up_settle",
-            self.stand_up_settle,
-            0.0,
-            5.0,
-            "0 ..= 5",
-        )?;
-        check_each(
-            s,
-            "fsm.stand_up_kp",
-            &self.stand_up_kp,
-            0.0,
-            500.0,
-            "0 ..= 500",
-        )?;
-        check_each(
-            s,
-            "fsm.stand_up_kd",
-            &self.stand_up_kd,
-            0.0,
-            20.0,
-            "0 ..= 20",
-        )?;
-        check(
-            s,
-            "fsm.stand_pose[0]",
-            self.stand_pose[0],
-            -0.8,
-            0.8,
-            "-0.8 ..= 0.8",
-        )?;
-        check(
-            s,
-            "fsm.stand_pose[1]",
-            self.stand_pose[1],
-            -0.6,
-            4.4,
-            "-0.6 ..= 4.4",
-        )?;
-        check(
-            s,
-            "fsm.stand_pose[2]",
-            self.stand_pose[2],
-            -2.8,
-            -0.9,
-            "-2.8 ..= -0.9",
-        )?;
-        check(s, "fsm.blend_time", self.blend_time, 0.0, 2.0, "0 ..= 2")?;
-        check(
-            s,
-            "fsm.stance_move_time",
-            self.stance_move_time,
-            0.05,
-            10.0,
-            "0.05 ..= 10",
-        )?;
-        check(
-            s,
-            "fsm.nominal_height",
-            self.nominal_height,
-            0.15,
-            0.38,
-            "0.15 ..= 0.38",
-        )?;
-        check(s, "fsm.max_tilt", self.max_tilt, 0.1, 1.5, "0.1 ..= 1.5")?;
-        check(
-            s,
-            "fsm.max_qp_failures",
-            f64::from(self.max_qp_failures),
-            1.0,
-            4000.0,
-            "1 ..= 4000",
-        )?;
-        check(
-            s,
-            "fsm.max_foot_offset",
-            self.max_foot_offset,
-            0.02,
-            1.0,
-            "0.02 ..= 1",
-        )?;
-        check(
-            s,
-            "fsm.arm_grace_ticks",
-            f64::from(self.arm_grace_ticks),
-            1.0,
-            400.0,
-            "1 ..= 400",
-        )
+        check_fields!(s, "fsm", self, {
+            stand_up_duration: 0.2 ..= 10,
+            stand_up_settle: 0 ..= 5,
+            stand_up_kp: 0 ..= 500,
+            stand_up_kd: 0 ..= 20,
+            stand_pose[0]: -0.8 ..= 0.8,
+            stand_pose[1]: -0.6 ..= 4.4,
+            stand_pose[2]: -2.8 ..= -0.9,
+            blend_time: 0 ..= 2,
+            stance_move_time: 0.05 ..= 10,
+            nominal_height: 0.15 ..= 0.38,
+            max_tilt: 0.1 ..= 1.5,
+            max_qp_failures: 1 ..= 4000,
+            max_foot_offset: 0.02 ..= 1,
+            arm_grace_ticks: 1 ..= 400,
+        })
     }
 }
 
 impl OperatorConfig {
     pub fn validate(&self, s: &str) -> Result<(), ConfigError> {
-        check_each(
-            s,
-            "operator.max_torso_offset",
-            &self.max_torso_offset,
-            0.0,
-            0.5,
-            "0 ..= 0.5",
-        )?;
-        check_each(
-            s,
-            "operator.max_velocity_request",
-            &self.max_velocity_request,
-            0.0,
-            5.0,
-            "0 ..= 5",
-        )?;
-        check(s, "operator.timeout", self.timeout, 0.0, 10.0, "0 ..= 10")
+        check_fields!(s, "operator", self, {
+            max_torso_offset: 0 ..= 0.5,
+            max_velocity_request: 0 ..= 5,
+            timeout: 0 ..= 10,
+        })
     }
 }
 
@@ -364,5 +279,78 @@ mod tests {
         assert!(err.to_string().contains("max_tlit"), "{err}");
         let err = ControllerConfig::from_toml_str("[wbic.modes.trotting]", "t.toml").unwrap_err();
         assert!(err.to_string().contains("trotting"), "{err}");
+    }
+
+    #[test]
+    fn every_fsm_and_operator_key_reports_its_own_range() {
+        for (text, message) in [
+            (
+                "[fsm]\nstand_up_duration = 0.1",
+                "`fsm.stand_up_duration` = 0.1 is out of range (allowed: 0.2 ..= 10)",
+            ),
+            (
+                "[fsm]\nstand_up_settle = 6",
+                "`fsm.stand_up_settle` = 6 is out of range (allowed: 0 ..= 5)",
+            ),
+            (
+                "[fsm]\nstand_up_kp = [1, 501, 1]",
+                "`fsm.stand_up_kp[1]` = 501 is out of range (allowed: 0 ..= 500)",
+            ),
+            (
+                "[fsm]\nstand_up_kd = [1, 1, 21]",
+                "`fsm.stand_up_kd[2]` = 21 is out of range (allowed: 0 ..= 20)",
+            ),
+            (
+                "[fsm]\nstand_pose = [0.9, 0.9, -1.8]",
+                "`fsm.stand_pose[0]` = 0.9 is out of range (allowed: -0.8 ..= 0.8)",
+            ),
+            (
+                "[fsm]\nstand_pose = [0, 4.5, -1.8]",
+                "`fsm.stand_pose[1]` = 4.5 is out of range (allowed: -0.6 ..= 4.4)",
+            ),
+            (
+                "[fsm]\nstand_pose = [0, 0.9, -0.8]",
+                "`fsm.stand_pose[2]` = -0.8 is out of range (allowed: -2.8 ..= -0.9)",
+            ),
+            (
+                "[fsm]\nblend_time = -1",
+                "`fsm.blend_time` = -1 is out of range (allowed: 0 ..= 2)",
+            ),
+            (
+                "[fsm]\nstance_move_time = 0",
+                "`fsm.stance_move_time` = 0 is out of range (allowed: 0.05 ..= 10)",
+            ),
+            (
+                "[fsm]\nnominal_height = 0.4",
+                "`fsm.nominal_height` = 0.4 is out of range (allowed: 0.15 ..= 0.38)",
+            ),
+            (
+                "[fsm]\nmax_tilt = 3.0",
+                "`fsm.max_tilt` = 3 is out of range (allowed: 0.1 ..= 1.5)",
+            ),
+            (
+                "[fsm]\nmax_qp_failures = 0",
+                "`fsm.max_qp_failures` = 0 is out of range (allowed: 1 ..= 4000)",
+            ),
+            (
+                "[fsm]\nmax_foot_offset = 2",
+                "`fsm.max_foot_offset` = 2 is out of range (allowed: 0.02 ..= 1)",
+            ),
+            (
+                "[fsm]\narm_grace_ticks = 401",
+                "`fsm.arm_grace_ticks` = 401 is out of range (allowed: 1 ..= 400)",
+            ),
+            (
+                "[operator]\nmax_velocity_request = [1, 6, 1]",
+                "`operator.max_velocity_request[1]` = 6 is out of range (allowed: 0 ..= 5)",
+            ),
+            (
+                "[operator]\ntimeout = 11",
+                "`operator.timeout` = 11 is out of range (allowed: 0 ..= 10)",
+            ),
+        ] {
+            let err = ControllerConfig::from_toml_str(text, "t.toml").unwrap_err();
+            assert_eq!(err.to_string(), format!("t.toml: {message}"), "{text}");
+        }
     }
 }

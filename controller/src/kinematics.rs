@@ -10,7 +10,7 @@ use locoman_model::{
 };
 use nalgebra::{Matrix6xX, Vector3};
 
-use crate::wbic::Leg;
+use locoman_types::joints::Leg;
 
 /// Body-frame foot kinematics (allocation-free after [`LegKinematics::new`]).
 #[derive(Debug, Clone)]

@@ -2,10 +2,11 @@
 //! with exactly one `joint_command_t` on `LOCOMAN_COMMAND`. It has no timer of its own, so the
 //! same code runs in lockstep simulation, in real time and on the robot.
 //!
-//! [`Controller`] is one tick: estimation ([`estimation`]), the state machine ([`fsm`]; its
-//! stand-up starts with [`righting`] when the trunk is not upright), the trot ([`gait`]) and
-//! the whole-body impulse controller ([`wbic`]). [`process`] is the LCM loop around it, and
-//! [`config`] its one TOML file. Every answer is numbered by an [`Answerer`]; the passive
+//! [`Controller`] is one tick ([`tick`]): estimation ([`estimation`]), the operation modes and
+//! the other states of the state machine, one file each ([`modes`]; the stand-up starts with
+//! [`modes::righting`] when the trunk is not upright), the trot ([`gait`]) and the whole-body
+//! impulse controller ([`wbic`]). Operator input is checked by [`user`]; [`process`] is the
+//! LCM loop around it, and [`config`] its one TOML file. Every answer is numbered by an [`Answerer`]; the passive
 //! behaviour is [`passive_command`] (no torque, robot-side damping).
 //!
 //! ```
@@ -22,20 +23,20 @@
 //! ```
 
 pub mod config;
-pub mod controller;
 pub mod estimation;
-pub mod fsm;
 pub mod gait;
 pub mod gamepad;
 pub mod kinematics;
+pub mod modes;
 pub mod process;
 mod range;
-pub mod righting;
 pub mod scenario;
+pub mod tick;
+pub mod user;
 pub mod wbic;
 
 pub use config::ControllerConfig;
-pub use controller::{Controller, Outputs};
+pub use tick::{Controller, Outputs};
 
 use locoman_types::locoman::{joint_command_t, robot_state_t};
 

@@ -11,7 +11,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use locoman_types::channels;
-use locoman_types::locoman::{controller_status_t, estop_t, robot_state_t, user_command_t};
+use locoman_types::locoman::{estop_t, robot_state_t, user_command_t};
+use locoman_types::modes::FsmId;
 
 use crate::scenario::Scenario;
 use crate::Controller;
@@ -42,23 +43,6 @@ pub struct LoopStats {
     pub answer_ns: Vec<u32>,
     /// The FSM state each of those ticks ended in (`controller_status_t.FSM_*`).
     pub fsm: Vec<i8>,
-}
-
-/// Name of a `controller_status_t.FSM_*` code.
-pub fn fsm_name(code: i8) -> &'static str {
-    use controller_status_t as s;
-    match code {
-        s::FSM_PASSIVE => "PASSIVE",
-        s::FSM_STAND_UP => "STAND_UP",
-        s::FSM_STANCE => "STANCE",
-        s::FSM_LOCOMOTION => "LOCOMOTION",
-        s::FSM_SINGLE_FOOT_MANIPULATION => "SINGLE_FOOT",
-        s::FSM_SINGLE_GRIPPER_MANIPULATION => "SINGLE_GRIPPER",
-        s::FSM_BIMANUAL_MANIPULATION => "BIMANUAL",
-        s::FSM_LOCO_MANIPULATION => "LOCO_MANIP",
-        s::FSM_DAMPING => "DAMPING",
-        _ => "UNKNOWN",
-    }
 }
 
 /// Runs until `stop` is set or `max_states` states are answered.
@@ -151,7 +135,7 @@ pub fn run(
                         stdout,
                         "[robot time {:6.2} s] {:<11} estimate: height {:.3} m, velocity ({:+.2}, {:+.2}) m/s{}{}",
                         state.utime as f64 * 1e-6,
-                        fsm_name(status.fsm_state),
+                        FsmId::name_of(status.fsm_state),
                         e.position[2],
                         e.velocity[0],
                         e.velocity[1],

@@ -218,3 +218,49 @@ fn with_righting_disabled_a_stand_up_on_its_back_damps_and_says_why() {
         out.status.last_error
     );
 }
+
+#[test]
+fn an_out_of_range_setting_is_reported_as_that_key_not_as_a_solver_failure() {
+    let mut cfg = ControllerConfig::default();
+    cfg.fsm.max_tilt = 3.0;
+    let err = Controller::new(&Description::locoman(), cfg).unwrap_err();
+    assert!(
+        matches!(
+            &err,
+            locoman_controller::tick::SetupError::Config(
+                locoman_controller::config::ConfigError::OutOfRange { key, .. }
+            ) if key == "fsm.max_tilt"
+        ),
+        "{err:?}"
+    );
+    assert_eq!(
+        err.to_string(),
+        "controller configuration: `fsm.max_tilt` = 3 is out of range (allowed: 0.1 ..= 1.5)"
+    );
+}
+
+#[test]
+fn every_manipulation_request_is_refused_as_not_available_yet() {
+    let mut c = Controller::new(&Description::locoman(), ControllerConfig::default()).unwrap();
+    c.tick(&lying_state(0));
+    for mode in [
+        user_command_t::MODE_SINGLE_FOOT_MANIPULATION,
+        user_command_t::MODE_SINGLE_GRIPPER_MANIPULATION,
+        user_command_t::MODE_BIMANUAL_MANIPULATION,
+        user_command_t::MODE_LOCO_MANIPULATION,
+    ] {
+        c.handle_user(&user_command_t {
+            mode_request: mode,
+            ..Default::default()
+        });
+        let out = c.tick(&lying_state(1));
+        assert_eq!(
+            out.status.last_error,
+            format!(
+                "user command: mode {mode} is not available yet (manipulation modes come later)"
+            )
+        );
+        assert_eq!(out.status.fsm_state, controller_status_t::FSM_PASSIVE);
+        assert_eq!(out.status.target_state, controller_status_t::FSM_PASSIVE);
+    }
+}

@@ -6,6 +6,8 @@
 use locoman_controller::wbic::*;
 use locoman_description::Description;
 use locoman_model::{frame_jacobian, frame_jdot_v, frame_pose, rnea, Data, Model};
+use locoman_types::joints::{Arm, Leg};
+use locoman_types::modes::ModeId;
 use nalgebra::{DVector, Matrix3, Matrix6xX, Rotation3, SMatrix, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -137,7 +139,7 @@ fn standing_forces_carry_the_weight_within_the_pyramid_and_torques_equal_rnea() 
         let input = WbicInput {
             q: &q,
             v: &v,
-            mode: OperationMode::Stance,
+            mode: ModeId::Stance,
             stance: [true; 4],
             tasks: &tasks,
         };
@@ -227,7 +229,7 @@ fn compatible_tasks_are_all_met() {
         let input = WbicInput {
             q: &q,
             v: &v,
-            mode: OperationMode::SingleFootManipulation,
+            mode: ModeId::SingleFootManipulation,
             stance: [false, true, true, true],
             tasks: &tasks,
         };
@@ -268,7 +270,7 @@ fn higher_task_is_met_exactly_and_a_conflicting_lower_one_only_in_the_remaining_
             let input = WbicInput {
                 q: &q,
                 v: &v,
-                mode: OperationMode::Stance,
+                mode: ModeId::Stance,
                 stance: [true; 4],
                 tasks,
             };
@@ -339,7 +341,7 @@ fn four_feet_input<'a>(q: &'a [f64], v: &'a [f64], tasks: &'a [Task]) -> WbicInp
     WbicInput {
         q,
         v,
-        mode: OperationMode::Stance,
+        mode: ModeId::Stance,
         stance: [true; 4],
         tasks,
     }
@@ -507,14 +509,14 @@ fn joint_command_uses_the_mode_and_role_gains_and_stays_inside_the_limits() {
     // An arm target far outside its range: q̄ must be clamped, not sent as is.
     tasks[2].target.position = Vector3::new(9.0, -9.0, 9.0);
     let input = WbicInput {
-        mode: OperationMode::LocoManipulation,
+        mode: ModeId::LocoManipulation,
         stance: [true, false, false, true],
         ..four_feet_input(&q, &v, &tasks)
     };
     wbic.tick(&input).unwrap();
     let mut cmd = locoman_types::locoman::joint_command_t::default();
     wbic.fill_command(&mut cmd);
-    let g = wbic.config().mode(OperationMode::LocoManipulation).clone();
+    let g = wbic.config().mode(ModeId::LocoManipulation).clone();
     for j in 0..3 {
         assert_eq!(
             (cmd.kp[j], cmd.kd[j]),
@@ -576,7 +578,7 @@ fn velocity_feedback_damps_motion() {
     v[3] = 0.4;
     let tasks = hold_current(&wbic, &q);
     let out = wbic.tick(&four_feet_input(&q, &v, &tasks)).unwrap();
-    let g = WbicConfig::default().mode(OperationMode::Stance).clone();
+    let g = WbicConfig::default().mode(ModeId::Stance).clone();
     assert!((out.tasks[0].xdd_cmd[0] + g.torso_position_kd[0] * 0.5).abs() < 1e-12);
     assert!((out.tasks[1].xdd_cmd[0] + g.torso_orientation_kd[0] * 0.4).abs() < 1e-12);
     assert!(out.tasks[0].xdd_cmd[0] < 0.0 && out.tasks[1].xdd_cmd[0] < 0.0);

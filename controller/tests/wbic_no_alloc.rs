@@ -3,7 +3,9 @@
 
 use locoman_controller::wbic::*;
 use locoman_description::Description;
+use locoman_types::joints::{Arm, Leg};
 use locoman_types::locoman::joint_command_t;
+use locoman_types::modes::ModeId;
 use nalgebra::{Matrix3, Vector3};
 
 #[global_allocator]
@@ -57,7 +59,7 @@ fn a_full_tick_allocates_nothing_after_warm_up() {
         let input = WbicInput {
             q: &q[..],
             v: &v[..],
-            mode: OperationMode::ALL[k % OperationMode::ALL.len()],
+            mode: ModeId::DRIVEN[k % ModeId::DRIVEN.len()],
             stance: stance_sets[s],
             tasks: &stacks[s],
         };

@@ -15,6 +15,8 @@ use common::{random_state, Spread};
 use locoman_controller::wbic::*;
 use locoman_description::Description;
 use locoman_model::{frame_jacobian, frame_jdot_v, frame_pose, Model};
+use locoman_types::joints::{Arm, Leg};
+use locoman_types::modes::ModeId;
 use nalgebra::{DMatrix, DVector, Matrix6xX, Rotation3, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::seq::SliceRandom;
@@ -73,7 +75,7 @@ fn production_hierarchy_agrees_with_the_dense_reference() {
     let cfg = wbic.config().clone();
     let (rcond, atol) = (cfg.hierarchy.pinv_rcond, cfg.hierarchy.pinv_atol);
     let mut rng = StdRng::seed_from_u64(2024);
-    let modes = OperationMode::ALL;
+    let modes = ModeId::DRIVEN;
     let (mut worst, mut worst_at) = (0.0f64, 0usize);
     let mut stack_sizes = [0usize; MAX_TASKS + 1];
     let mut stance_counts = [0usize; 5];

@@ -1,4 +1,4 @@
-//! Checks and re-tunes the self-righting motion (`locoman_controller::righting`) in MuJoCo.
+//! Checks and re-tunes the self-righting motion (`locoman_controller::modes::righting`) in MuJoCo.
 //!
 //! ```sh
 //! cargo run --release -p locoman-tests --example righting -- check
@@ -23,7 +23,7 @@
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
-use locoman_controller::righting::{self, Keyframe, Progress, Righting, RightingConfig};
+use locoman_controller::modes::righting::{self, Keyframe, Progress, Righting, RightingConfig};
 use locoman_controller::ControllerConfig;
 use locoman_description::Description;
 use locoman_robot::backend::{ActuatorCommand, ActuatorMode, Backend, Sensors};

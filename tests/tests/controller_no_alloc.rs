@@ -4,7 +4,7 @@
 //! allocations around every tick.
 
 use lcm::log::Reader;
-use locoman_controller::fsm::FsmState;
+use locoman_controller::modes::Mode;
 use locoman_controller::Controller;
 use locoman_description::Description;
 use locoman_tests::closed_loop::{sim_controller_config, ClosedLoop};
@@ -43,9 +43,7 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
             let out = controller.tick(&s);
             let fsm = out.status.fsm_state;
             let after = alloc_count::allocations();
-            if ticks >= 400
-                && matches!(controller.state(), FsmState::StandUp(u) if u.righting.is_some())
-            {
+            if ticks >= 400 && matches!(controller.state(), Mode::StandUp(u) if u.is_righting()) {
                 righted_after_warm_up += 1;
             }
             ticks += 1;

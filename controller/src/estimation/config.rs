@@ -3,8 +3,8 @@
 
 use serde::Deserialize;
 
+use crate::config::ConfigError;
 use crate::range::Range;
-use crate::wbic::ConfigError;
 
 /// Whether the robot reports foot contact forces (`robot_state_t.foot_force`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Deserialize)]
@@ -194,7 +194,7 @@ impl EstimatorConfig {
                 source_name: source_name.to_owned(),
                 key: format!("estimation.{key}"),
                 value: *value,
-                range: range.text,
+                range: *range,
             }),
         }
     }

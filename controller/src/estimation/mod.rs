@@ -94,6 +94,7 @@ mod config;
 mod contact;
 mod kalman;
 mod kinematic;
+mod select;
 #[cfg(test)]
 mod synthetic;
 
@@ -101,6 +102,7 @@ pub use config::{EstimatorConfig, ForceSensor};
 pub use contact::ContactEstimator;
 pub use kalman::KalmanEstimator;
 pub use kinematic::{kabsch, KinematicEstimator};
+pub use select::Estimators;
 
 use locoman_types::locoman::estimator_state_t;
 use nalgebra::{UnitQuaternion, Vector3};

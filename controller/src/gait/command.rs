@@ -4,8 +4,8 @@
 use nalgebra::Vector3;
 use serde::Deserialize;
 
+use crate::config::ConfigError;
 use crate::range::{check_each, Range};
-use crate::wbic::ConfigError;
 
 /// Limits of the tracked body velocity. Arrays are `[vx, vy, yaw rate]`: vx forward and vy
 /// left in the yaw-aligned trunk frame, yaw rate about the world z axis.

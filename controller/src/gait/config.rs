@@ -2,8 +2,8 @@
 
 use serde::Deserialize;
 
+use crate::config::ConfigError;
 use crate::range::{check, check_each, Range};
-use crate::wbic::ConfigError;
 
 /// Gravity used by the foothold heuristic's pendulum terms, m/s².
 pub const GRAVITY: f64 = 9.81;

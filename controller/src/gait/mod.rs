@@ -65,7 +65,7 @@ pub use swing::swing_reference;
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::wbic::ConfigError;
+    use crate::config::ConfigError;
 
     fn key_of(result: Result<(), ConfigError>) -> String {
         match result {

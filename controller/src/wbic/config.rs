@@ -1,7 +1,8 @@
 //! Configuration of the whole-body impulse controller (WBIC): the task-space gains of the
 //! null-space hierarchy (eq. (2)), the joint-level PD gains sent with every command (eq. (9)),
 //! the weights and limits of the contact-force QP (eq. (7)) and the pseudo-inverse cut-off of
-//! the hierarchy. Gains differ per [`OperationMode`]; every default is a number of the LocoMan
+//! the hierarchy. Gains differ per operation mode ([`ModeId::DRIVEN`]: every mode but passive has
+//! a table); every default is a number of the LocoMan
 //! paper's appendix (Tables V and VI) unless its doc comment says otherwise.
 //!
 //! The configuration is a TOML file (`controller/config/wbic.toml` ships the full default one).
@@ -11,7 +12,8 @@
 //! range.
 //!
 //! ```
-//! use locoman_controller::wbic::{OperationMode, WbicConfig};
+//! use locoman_controller::wbic::WbicConfig;
+//! use locoman_types::modes::ModeId;
 //!
 //! let text = "
 //! [qp]
@@ -22,10 +24,10 @@
 //! ";
 //! let cfg = WbicConfig::from_toml_str(text, "example.toml").unwrap();
 //! assert_eq!(cfg.qp.friction_coefficient, 0.5);
-//! assert_eq!(cfg.mode(OperationMode::Locomotion).stance_leg_kp, [40.0; 3]);
+//! assert_eq!(cfg.mode(ModeId::Locomotion).stance_leg_kp, [40.0; 3]);
 //! // Everything else keeps its default, per mode.
-//! assert_eq!(cfg.mode(OperationMode::Locomotion).stance_leg_kd, [1.0; 3]);
-//! assert_eq!(cfg.mode(OperationMode::BimanualManipulation).stance_leg_kp, [100.0; 3]);
+//! assert_eq!(cfg.mode(ModeId::Locomotion).stance_leg_kd, [1.0; 3]);
+//! assert_eq!(cfg.mode(ModeId::BimanualManipulation).stance_leg_kp, [100.0; 3]);
 //!
 //! let err = WbicConfig::from_toml_str("[modes.stance]\nswing_leg_kd = [1, 1, 99]", "w.toml");
 //! assert_eq!(
@@ -35,58 +37,31 @@
 //! ```
 
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
+use locoman_types::modes::ModeId;
+use serde::de::{Error as _, MapAccess, Visitor};
 use serde::Deserialize;
 
+use crate::config::ConfigError;
 use crate::range::Range;
 
-/// Operation modes of LocoMan (stance is the hub every other mode is entered from and left to).
-/// The WBIC gains differ per mode.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum OperationMode {
-    /// Standing on four feet, grippers stowed.
-    Stance,
-    /// Walking (trotting) with the grippers stowed.
-    Locomotion,
-    /// Three feet on the ground, one foot used as the end effector.
-    SingleFootManipulation,
-    /// Three feet on the ground, one gripper (arm on a front leg) manipulating.
-    SingleGripperManipulation,
-    /// Standing on the hind legs, both grippers manipulating.
-    BimanualManipulation,
-    /// Walking while a gripper holds or carries something.
-    LocoManipulation,
+/// Position of a mode's gains table ([`ModeId::DRIVEN`] order); `None` for passive, which has
+/// none.
+fn table_index(mode: ModeId) -> Option<usize> {
+    ModeId::DRIVEN.iter().position(|&m| m == mode)
 }
 
-impl OperationMode {
-    /// Every mode, in the order of the `[modes.*]` tables of [`WbicConfig::to_toml_string`].
-    pub const ALL: [OperationMode; 6] = [
-        OperationMode::Stance,
-        OperationMode::Locomotion,
-        OperationMode::SingleFootManipulation,
-        OperationMode::SingleGripperManipulation,
-        OperationMode::BimanualManipulation,
-        OperationMode::LocoManipulation,
-    ];
-
-    /// TOML table name of the mode (`[modes.<key>]`).
-    pub fn key(self) -> &'static str {
-        match self {
-            OperationMode::Stance => "stance",
-            OperationMode::Locomotion => "locomotion",
-            OperationMode::SingleFootManipulation => "single_foot_manipulation",
-            OperationMode::SingleGripperManipulation => "single_gripper_manipulation",
-            OperationMode::BimanualManipulation => "bimanual_manipulation",
-            OperationMode::LocoManipulation => "loco_manipulation",
-        }
+/// The `[modes.<key>]` table names, [`ModeId::key`] of the driven modes.
+const TABLE_KEYS: [&str; 6] = {
+    let mut keys = [""; 6];
+    let mut i = 0;
+    while i < keys.len() {
+        keys[i] = ModeId::DRIVEN[i].key();
+        i += 1;
     }
-
-    /// Position in [`OperationMode::ALL`].
-    fn index(self) -> usize {
-        self as usize
-    }
-}
+    keys
+};
 
 /// Role of a leg in the current tick.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -97,110 +72,153 @@ pub enum LegRole {
     Swing,
 }
 
-/// Gains of one operation mode. Arrays are `[x, y, z]` for task gains, `[hip, thigh, calf]`
-/// for legs and `[j1, j2, j3]` for arms. The defaults ([`ModeGains::defaults`]) are listed per
-/// field; "Table V/VI" are the appendix tables of the LocoMan paper.
-#[derive(Debug, Clone, PartialEq)]
-pub struct ModeGains {
+/// Declares the gains of a mode once: the field of [`ModeGains`] with its doc, its allowed
+/// range, its one-line description in the TOML template and its default (an expression over
+/// the [`TableDefaults`] `$d`). From that list come the struct, its field table (key, value,
+/// range, description) and the partial `[modes.<key>]` table that overrides some of them.
+macro_rules! mode_gains {
+    (defaults($d:ident) { $( $(#[$doc:meta])* $field:ident: $range:expr, $what:literal, $default:expr; )* }) => {
+        /// Gains of one operation mode. Arrays are `[x, y, z]` for task gains,
+        /// `[hip, thigh, calf]` for legs and `[j1, j2, j3]` for arms. The defaults
+        /// ([`ModeGains::defaults`]) are listed per field; "Table V/VI" are the appendix tables
+        /// of the LocoMan paper.
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct ModeGains {
+            $( $(#[$doc])* pub $field: [f64; 3], )*
+        }
+
+        /// Number of gains of a mode.
+        const GAIN_COUNT: usize = [$(stringify!($field)),*].len();
+
+        impl ModeGains {
+            fn from_table($d: &TableDefaults) -> ModeGains {
+                ModeGains { $( $field: $default, )* }
+            }
+
+            /// Every gain with its TOML key, allowed range and a one-line description, in file
+            /// order. The key is the field's own name (`stringify!`), so it cannot drift from
+            /// the field.
+            fn fields(&self) -> [(&'static str, &[f64; 3], Allowed, &'static str); GAIN_COUNT] {
+                [$((stringify!($field), &self.$field, $range, $what)),*]
+            }
+        }
+
+        /// One `[modes.<key>]` table: the keys it sets, applied over that mode's defaults.
+        #[derive(Debug, Default, Deserialize)]
+        #[serde(deny_unknown_fields)]
+        struct GainsPatch {
+            $( $field: Option<[f64; 3]>, )*
+        }
+
+        impl GainsPatch {
+            fn apply(self, g: &mut ModeGains) {
+                $( if let Some(v) = self.$field {
+                    g.$field = v;
+                } )*
+            }
+        }
+    };
+}
+
+/// The numbers in which the modes' default gains differ.
+struct TableDefaults {
+    /// Table V: the torso damping is the only task gain that differs between modes.
+    torso_kd: f64,
+    /// Table VI: joint PD of stance and swing legs.
+    stance_kp: f64,
+    stance_kd: f64,
+    swing_kp: f64,
+    swing_kd: f64,
+}
+
+mode_gains! {
+    defaults(d) {
     /// Torso position task, Kp of the acceleration command of eq. (2), 1/s².
     /// Default `[100, 100, 100]` in every mode (Table V).
-    pub torso_position_kp: [f64; 3],
+    torso_position_kp: TASK_GAIN, "1/s², torso position task, eq. (2)", [100.0; 3];
     /// Torso position task, Kd of eq. (2), 1/s. Default `[10, 10, 10]` in stance, locomotion
     /// and loco-manipulation (Table V "Locomotion" row; stance uses it too) and `[1, 1, 1]` in
     /// single-foot, single-gripper and bimanual manipulation (Table V "Manipulation" row).
-    pub torso_position_kd: [f64; 3],
+    torso_position_kd: TASK_GAIN, "1/s, torso position task, eq. (2)", [d.torso_kd; 3];
     /// Torso orientation task, Kp of eq. (2), 1/s². Default `[100, 100, 100]` in every mode
     /// (Table V).
-    pub torso_orientation_kp: [f64; 3],
+    torso_orientation_kp: TASK_GAIN, "1/s², torso orientation task, eq. (2)", [100.0; 3];
     /// Torso orientation task, Kd of eq. (2), 1/s. Default as [`Self::torso_position_kd`]:
     /// `[10, 10, 10]` in stance, locomotion and loco-manipulation, `[1, 1, 1]` in the three
     /// manipulation modes (Table V).
-    pub torso_orientation_kd: [f64; 3],
+    torso_orientation_kd: TASK_GAIN, "1/s, torso orientation task, eq. (2)", [d.torso_kd; 3];
     /// Foot position task (swing feet and a manipulating foot), Kp of eq. (2), 1/s².
     /// Default `[100, 100, 100]` in every mode (Table V).
-    pub foot_position_kp: [f64; 3],
+    foot_position_kp: TASK_GAIN, "1/s², foot position task, eq. (2)", [100.0; 3];
     /// Foot position task, Kd of eq. (2), 1/s. Default `[10, 10, 10]` in every mode (Table V).
-    pub foot_position_kd: [f64; 3],
+    foot_position_kd: TASK_GAIN, "1/s, foot position task, eq. (2)", [10.0; 3];
     /// Gripper position task, Kp of eq. (2), 1/s². Default `[100, 100, 100]` in every mode
     /// (Table V).
-    pub gripper_position_kp: [f64; 3],
+    gripper_position_kp: TASK_GAIN, "1/s², gripper position task, eq. (2)", [100.0; 3];
     /// Gripper position task, Kd of eq. (2), 1/s. Default `[10, 10, 10]` in every mode
     /// (Table V).
-    pub gripper_position_kd: [f64; 3],
+    gripper_position_kd: TASK_GAIN, "1/s, gripper position task, eq. (2)", [10.0; 3];
     /// Gripper orientation task, Kp of eq. (2), 1/s². Default `[100, 100, 100]` in every mode
     /// (Table V).
-    pub gripper_orientation_kp: [f64; 3],
+    gripper_orientation_kp: TASK_GAIN, "1/s², gripper orientation task, eq. (2)", [100.0; 3];
     /// Gripper orientation task, Kd of eq. (2), 1/s. Default `[10, 10, 10]` in every mode
     /// (Table V).
-    pub gripper_orientation_kd: [f64; 3],
+    gripper_orientation_kd: TASK_GAIN, "1/s, gripper orientation task, eq. (2)", [10.0; 3];
     /// Joint posture task (holds a stowed arm at its joint angles), Kp, 1/s².
     /// Default `[100, 100, 100]` in every mode (not in the paper: the Table V task stiffness).
-    pub posture_kp: [f64; 3],
+    posture_kp: TASK_GAIN, "1/s², joint posture task (stowed arm)", [100.0; 3];
     /// Joint posture task, Kd, 1/s. Default `[20, 20, 20]` in every mode (not in the paper:
     /// critically damped, 2·√kp).
-    pub posture_kd: [f64; 3],
+    posture_kd: TASK_GAIN, "1/s, joint posture task (stowed arm)", [20.0; 3];
     /// Joint PD of stance legs, Kp of eq. (9), N·m/rad. Default (Table VI) 30 in stance,
     /// locomotion and loco-manipulation, 60 in single-foot and single-gripper manipulation
     /// ("single-arm manipulation"), 100 in bimanual manipulation.
-    pub stance_leg_kp: [f64; 3],
+    stance_leg_kp: LEG_KP, "N·m/rad, joint PD of stance legs [hip, thigh, calf], eq. (9)", [d.stance_kp; 3];
     /// Joint PD of stance legs, Kd of eq. (9), N·m·s/rad. Default (Table VI) 1 in stance,
     /// locomotion and loco-manipulation, 2 in single-foot and single-gripper manipulation,
     /// 2.5 in bimanual manipulation (Table VI leaves this entry blank; 2.5 is the value of the
     /// public LocoMan configuration).
-    pub stance_leg_kd: [f64; 3],
+    stance_leg_kd: LEG_KD, "N·m·s/rad, joint PD of stance legs, eq. (9)", [d.stance_kd; 3];
     /// Joint PD of swing legs, Kp of eq. (9), N·m/rad. Default (Table VI) 30 in stance,
     /// locomotion and bimanual manipulation, 20 in loco-manipulation, 60 in single-foot and
     /// single-gripper manipulation.
-    pub swing_leg_kp: [f64; 3],
+    swing_leg_kp: LEG_KP, "N·m/rad, joint PD of swing legs [hip, thigh, calf], eq. (9)", [d.swing_kp; 3];
     /// Joint PD of swing legs, Kd of eq. (9), N·m·s/rad. Default (Table VI) 1 in stance,
     /// locomotion and bimanual manipulation, 0.8 in loco-manipulation, 2 in single-foot and
     /// single-gripper manipulation.
-    pub swing_leg_kd: [f64; 3],
+    swing_leg_kd: LEG_KD, "N·m·s/rad, joint PD of swing legs, eq. (9)", [d.swing_kd; 3];
     /// Joint PD of the arm joints, Kp, N·m/rad. Default `[1, 1, 1]` in every mode. This is for
     /// the torque-driven arm joints of the simulation; on the real robot the Dynamixel driver
     /// runs the servo's own position loop.
-    pub arm_kp: [f64; 3],
+    arm_kp: ARM_KP, "N·m/rad, joint PD of the arm joints [j1, j2, j3] (simulation)", [1.0; 3];
     /// Joint PD of the arm joints, Kd, N·m·s/rad. Default `[0.03, 0.03, 0.03]` in every mode
     /// (simulated arm joints, as [`Self::arm_kp`]).
-    pub arm_kd: [f64; 3],
+    arm_kd: ARM_KD, "N·m·s/rad, joint PD of the arm joints (simulation)", [0.03; 3];
+    }
 }
 
 impl ModeGains {
     /// The built-in gains of `mode` (Tables V and VI of the LocoMan paper; see the fields).
-    pub fn defaults(mode: OperationMode) -> ModeGains {
-        use OperationMode::*;
-        // Table V: the torso damping is the only task gain that differs between modes.
+    /// Passive has no table and gets those of stance.
+    pub fn defaults(mode: ModeId) -> ModeGains {
+        use ModeId::*;
         let torso_kd = match mode {
-            Stance | Locomotion | LocoManipulation => 10.0,
+            Passive | Stance | Locomotion | LocoManipulation => 10.0,
             SingleFootManipulation | SingleGripperManipulation | BimanualManipulation => 1.0,
         };
-        // Table VI: (stance kp, stance kd, swing kp, swing kd).
         let (stance_kp, stance_kd, swing_kp, swing_kd) = match mode {
-            Stance | Locomotion => (30.0, 1.0, 30.0, 1.0),
+            Passive | Stance | Locomotion => (30.0, 1.0, 30.0, 1.0),
             LocoManipulation => (30.0, 1.0, 20.0, 0.8),
             SingleFootManipulation | SingleGripperManipulation => (60.0, 2.0, 60.0, 2.0),
             BimanualManipulation => (100.0, 2.5, 30.0, 1.0),
         };
-        ModeGains {
-            torso_position_kp: [100.0; 3],
-            torso_position_kd: [torso_kd; 3],
-            torso_orientation_kp: [100.0; 3],
-            torso_orientation_kd: [torso_kd; 3],
-            foot_position_kp: [100.0; 3],
-            foot_position_kd: [10.0; 3],
-            gripper_position_kp: [100.0; 3],
-            gripper_position_kd: [10.0; 3],
-            gripper_orientation_kp: [100.0; 3],
-            gripper_orientation_kd: [10.0; 3],
-            posture_kp: [100.0; 3],
-            posture_kd: [20.0; 3],
-            stance_leg_kp: [stance_kp; 3],
-            stance_leg_kd: [stance_kd; 3],
-            swing_leg_kp: [swing_kp; 3],
-            swing_leg_kd: [swing_kd; 3],
-            arm_kp: [1.0; 3],
-            arm_kd: [0.03; 3],
-        }
+        ModeGains::from_table(&TableDefaults {
+            torso_kd,
+            stance_kp,
+            stance_kd,
+            swing_kp,
+            swing_kd,
+        })
     }
 
     /// `(kp, kd)` of a leg in this role.
@@ -208,36 +226,6 @@ impl ModeGains {
         match role {
             LegRole::Stance => (&self.stance_leg_kp, &self.stance_leg_kd),
             LegRole::Swing => (&self.swing_leg_kp, &self.swing_leg_kd),
-        }
-    }
-
-    /// Every gain with its TOML key, allowed range and a one-line description, in file order.
-    /// The key is the field's own name (`stringify!`), so it cannot drift from the field.
-    fn fields(&self) -> [(&'static str, &[f64; 3], Allowed, &'static str); 18] {
-        macro_rules! fields {
-            ($($field:ident: $range:expr, $what:expr;)*) => {
-                [$((stringify!($field), &self.$field, $range, $what)),*]
-            };
-        }
-        fields! {
-            torso_position_kp: TASK_GAIN, "1/s², torso position task, eq. (2)";
-            torso_position_kd: TASK_GAIN, "1/s, torso position task, eq. (2)";
-            torso_orientation_kp: TASK_GAIN, "1/s², torso orientation task, eq. (2)";
-            torso_orientation_kd: TASK_GAIN, "1/s, torso orientation task, eq. (2)";
-            foot_position_kp: TASK_GAIN, "1/s², foot position task, eq. (2)";
-            foot_position_kd: TASK_GAIN, "1/s, foot position task, eq. (2)";
-            gripper_position_kp: TASK_GAIN, "1/s², gripper position task, eq. (2)";
-            gripper_position_kd: TASK_GAIN, "1/s, gripper position task, eq. (2)";
-            gripper_orientation_kp: TASK_GAIN, "1/s², gripper orientation task, eq. (2)";
-            gripper_orientation_kd: TASK_GAIN, "1/s, gripper orientation task, eq. (2)";
-            posture_kp: TASK_GAIN, "1/s², joint posture task (stowed arm)";
-            posture_kd: TASK_GAIN, "1/s, joint posture task (stowed arm)";
-            stance_leg_kp: LEG_KP, "N·m/rad, joint PD of stance legs [hip, thigh, calf], eq. (9)";
-            stance_leg_kd: LEG_KD, "N·m·s/rad, joint PD of stance legs, eq. (9)";
-            swing_leg_kp: LEG_KP, "N·m/rad, joint PD of swing legs [hip, thigh, calf], eq. (9)";
-            swing_leg_kd: LEG_KD, "N·m·s/rad, joint PD of swing legs, eq. (9)";
-            arm_kp: ARM_KP, "N·m/rad, joint PD of the arm joints [j1, j2, j3] (simulation)";
-            arm_kd: ARM_KD, "N·m·s/rad, joint PD of the arm joints (simulation)";
         }
     }
 }
@@ -317,7 +305,7 @@ pub struct WbicConfig {
     pub qp: QpConfig,
     /// The task hierarchy.
     pub hierarchy: HierarchyConfig,
-    /// Gains of each mode, indexed by [`OperationMode::index`].
+    /// Gains of each driven mode, in [`ModeId::DRIVEN`] order.
     modes: [ModeGains; 6],
 }
 
@@ -326,39 +314,9 @@ impl Default for WbicConfig {
         WbicConfig {
             qp: QpConfig::default(),
             hierarchy: HierarchyConfig::default(),
-            modes: OperationMode::ALL.map(ModeGains::defaults),
+            modes: ModeId::DRIVEN.map(ModeGains::defaults),
         }
     }
-}
-
-/// A configuration that could not be read, parsed or validated.
-#[derive(Debug, thiserror::Error)]
-pub enum ConfigError {
-    /// Not valid TOML, an unknown table or key, or a value of the wrong type. `message` is the
-    /// TOML parser's text: line, column, the offending line and what was expected.
-    #[error("{source_name}: {message}")]
-    Parse {
-        source_name: String,
-        message: String,
-    },
-    /// A value outside its allowed range (NaN and ±inf are outside every range). `key` is the
-    /// full TOML path with the array index, e.g. `modes.locomotion.stance_leg_kp[1]`. `range`
-    /// reads `a ..= b` (both ends allowed), `a <..= b` (a excluded), `a ..< b` (b excluded),
-    /// `a <..< b` (both excluded).
-    #[error("{source_name}: `{key}` = {value} is out of range (allowed: {range})")]
-    OutOfRange {
-        source_name: String,
-        key: String,
-        value: f64,
-        range: &'static str,
-    },
-    /// The file could not be read.
-    #[error("cannot read {path}: {source}")]
-    Io {
-        path: PathBuf,
-        #[source]
-        source: std::io::Error,
-    },
 }
 
 impl WbicConfig {
@@ -390,7 +348,7 @@ impl WbicConfig {
             source_name: source_name.to_owned(),
             key,
             value,
-            range: range.text,
+            range: *range,
         };
         let check = |key: &str, value: f64, range: &Allowed| {
             if range.contains(value) {
@@ -437,22 +395,34 @@ impl WbicConfig {
         check("hierarchy.pinv_rcond", h.pinv_rcond, &PINV_RCOND)?;
         check("hierarchy.pinv_atol", h.pinv_atol, &PINV_ATOL)?;
 
-        for mode in OperationMode::ALL {
-            for (name, values, range, _) in self.mode(mode).fields() {
+        for (mode, gains) in ModeId::DRIVEN.iter().zip(&self.modes) {
+            for (name, values, range, _) in gains.fields() {
                 check_each(&format!("modes.{}.{name}", mode.key()), values, &range)?;
             }
         }
         Ok(())
     }
 
-    /// Gains of `mode`.
-    pub fn mode(&self, mode: OperationMode) -> &ModeGains {
-        &self.modes[mode.index()]
+    /// Gains of `mode`; `None` for passive, which has no table.
+    pub fn gains(&self, mode: ModeId) -> Option<&ModeGains> {
+        table_index(mode).map(|i| &self.modes[i])
     }
 
-    /// Gains of `mode`, to change (call [`Self::validate`] afterwards).
-    pub fn mode_mut(&mut self, mode: OperationMode) -> &mut ModeGains {
-        &mut self.modes[mode.index()]
+    /// Gains of a mode the WBIC drives.
+    ///
+    /// # Panics
+    /// For [`ModeId::Passive`], which has no gains (use [`Self::gains`] where that can come).
+    pub fn mode(&self, mode: ModeId) -> &ModeGains {
+        self.gains(mode).expect("passive has no gains table")
+    }
+
+    /// Gains of a mode the WBIC drives, to change (call [`Self::validate`] afterwards).
+    ///
+    /// # Panics
+    /// For [`ModeId::Passive`], as [`Self::mode`].
+    pub fn mode_mut(&mut self, mode: ModeId) -> &mut ModeGains {
+        let i = table_index(mode).expect("passive has no gains table");
+        &mut self.modes[i]
     }
 
     /// Every key with its value, as TOML that [`Self::from_toml_str`] reads back to an equal
@@ -532,11 +502,11 @@ impl WbicConfig {
             &PINV_ATOL,
         );
 
-        for mode in OperationMode::ALL {
+        for (key, gains) in TABLE_KEYS.iter().zip(&self.modes) {
             s.push_str("\n[modes.");
-            s.push_str(mode.key());
+            s.push_str(key);
             s.push_str("]\n");
-            for (name, values, range, what) in self.mode(mode).fields() {
+            for (name, values, range, what) in gains.fields() {
                 push_key(&mut s, name, &fmt_array(values), what, &range);
             }
         }
@@ -621,9 +591,9 @@ impl<'de> Deserialize<'de> for WbicConfig {
             hierarchy: file.hierarchy,
             ..WbicConfig::default()
         };
-        for (mode, patch) in file.modes.into_array() {
+        for (gains, patch) in cfg.modes.iter_mut().zip(file.modes.0) {
             if let Some(patch) = patch {
-                patch.apply(cfg.mode_mut(mode));
+                patch.apply(gains);
             }
         }
         Ok(cfg)
@@ -639,93 +609,49 @@ struct FileConfig {
     modes: ModesPatch,
 }
 
-/// The `[modes.*]` tables; the field names are [`OperationMode::key`].
-#[derive(Debug, Default, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-struct ModesPatch {
-    stance: Option<GainsPatch>,
-    locomotion: Option<GainsPatch>,
-    single_foot_manipulation: Option<GainsPatch>,
-    single_gripper_manipulation: Option<GainsPatch>,
-    bimanual_manipulation: Option<GainsPatch>,
-    loco_manipulation: Option<GainsPatch>,
-}
+/// The `[modes.*]` tables, in [`ModeId::DRIVEN`] order; their names are [`TABLE_KEYS`]. A
+/// `[modes.passive]` table is an error: passive has no gains.
+#[derive(Debug, Default)]
+struct ModesPatch([Option<GainsPatch>; 6]);
 
-impl ModesPatch {
-    fn into_array(self) -> [(OperationMode, Option<GainsPatch>); 6] {
-        use OperationMode::*;
-        [
-            (Stance, self.stance),
-            (Locomotion, self.locomotion),
-            (SingleFootManipulation, self.single_foot_manipulation),
-            (SingleGripperManipulation, self.single_gripper_manipulation),
-            (BimanualManipulation, self.bimanual_manipulation),
-            (LocoManipulation, self.loco_manipulation),
-        ]
-    }
-}
+impl<'de> Deserialize<'de> for ModesPatch {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Tables;
+        impl<'de> Visitor<'de> for Tables {
+            type Value = ModesPatch;
 
-/// One `[modes.<key>]` table: the keys it sets, applied over that mode's defaults.
-#[derive(Debug, Default, Deserialize)]
-#[serde(deny_unknown_fields)]
-struct GainsPatch {
-    torso_position_kp: Option<[f64; 3]>,
-    torso_position_kd: Option<[f64; 3]>,
-    torso_orientation_kp: Option<[f64; 3]>,
-    torso_orientation_kd: Option<[f64; 3]>,
-    foot_position_kp: Option<[f64; 3]>,
-    foot_position_kd: Option<[f64; 3]>,
-    gripper_position_kp: Option<[f64; 3]>,
-    gripper_position_kd: Option<[f64; 3]>,
-    gripper_orientation_kp: Option<[f64; 3]>,
-    gripper_orientation_kd: Option<[f64; 3]>,
-    posture_kp: Option<[f64; 3]>,
-    posture_kd: Option<[f64; 3]>,
-    stance_leg_kp: Option<[f64; 3]>,
-    stance_leg_kd: Option<[f64; 3]>,
-    swing_leg_kp: Option<[f64; 3]>,
-    swing_leg_kd: Option<[f64; 3]>,
-    arm_kp: Option<[f64; 3]>,
-    arm_kd: Option<[f64; 3]>,
-}
+            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                f.write_str("a table of mode tables")
+            }
 
-impl GainsPatch {
-    fn apply(self, g: &mut ModeGains) {
-        // By field name, so a patch key always lands in the field of the same name.
-        macro_rules! set {
-            ($($field:ident),*) => {
-                $(if let Some(v) = self.$field {
-                    g.$field = v;
-                })*
-            };
+            fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<ModesPatch, A::Error> {
+                let mut out = ModesPatch::default();
+                while let Some(key) = map.next_key::<String>()? {
+                    let Some(i) = ModeId::from_key(&key).and_then(table_index) else {
+                        if key == ModeId::Passive.key() {
+                            return Err(A::Error::custom(
+                                "`modes.passive`: the passive mode has no gains (no torque; \
+                                 the robot side damps)",
+                            ));
+                        }
+                        return Err(A::Error::unknown_field(&key, &TABLE_KEYS));
+                    };
+                    if out.0[i].is_some() {
+                        return Err(A::Error::duplicate_field(TABLE_KEYS[i]));
+                    }
+                    out.0[i] = Some(map.next_value()?);
+                }
+                Ok(out)
+            }
         }
-        set!(
-            torso_position_kp,
-            torso_position_kd,
-            torso_orientation_kp,
-            torso_orientation_kd,
-            foot_position_kp,
-            foot_position_kd,
-            gripper_position_kp,
-            gripper_position_kd,
-            gripper_orientation_kp,
-            gripper_orientation_kd,
-            posture_kp,
-            posture_kd,
-            stance_leg_kp,
-            stance_leg_kd,
-            swing_leg_kp,
-            swing_leg_kd,
-            arm_kp,
-            arm_kd
-        );
+        d.deserialize_map(Tables)
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use OperationMode::*;
+    use ModeId::*;
 
     fn parse(text: &str) -> Result<WbicConfig, ConfigError> {
         WbicConfig::from_toml_str(text, "test.toml")
@@ -749,7 +675,7 @@ mod tests {
                 range,
             }) => {
                 assert_eq!(source_name, "test.toml");
-                (key, value, range)
+                (key, value, range.text())
             }
             other => panic!("expected OutOfRange for {text:?}, got {other:?}"),
         }
@@ -757,12 +683,15 @@ mod tests {
 
     #[test]
     fn mode_keys_are_distinct_and_in_all_order() {
-        for (i, m) in OperationMode::ALL.into_iter().enumerate() {
-            assert_eq!(m.index(), i);
-            for n in &OperationMode::ALL[i + 1..] {
+        for (i, m) in ModeId::DRIVEN.into_iter().enumerate() {
+            assert_eq!(table_index(m), Some(i));
+            assert_eq!(TABLE_KEYS[i], m.key());
+            for n in &ModeId::DRIVEN[i + 1..] {
                 assert_ne!(m.key(), n.key());
             }
         }
+        assert_eq!(table_index(Passive), None);
+        assert!(WbicConfig::default().gains(Passive).is_none());
         assert_eq!(
             BimanualManipulation.key(),
             "bimanual_manipulation",
@@ -801,7 +730,7 @@ mod tests {
 
     #[test]
     fn default_torso_damping_splits_locomotion_and_manipulation_rows() {
-        for mode in OperationMode::ALL {
+        for mode in ModeId::DRIVEN {
             let g = ModeGains::defaults(mode);
             let kd = match mode {
                 Stance | Locomotion | LocoManipulation => 10.0,
@@ -816,7 +745,7 @@ mod tests {
 
     #[test]
     fn default_end_effector_and_posture_gains_are_the_same_in_every_mode() {
-        for mode in OperationMode::ALL {
+        for mode in ModeId::DRIVEN {
             let g = ModeGains::defaults(mode);
             for (kp, kd) in [
                 (g.foot_position_kp, g.foot_position_kd),
@@ -905,7 +834,7 @@ mod tests {
         for (i, name) in names.iter().enumerate() {
             let text = format!("[modes.single_gripper_manipulation]\n{name} = [0.5, 0.25, 0.125]");
             let cfg = parse(&text).unwrap();
-            for mode in OperationMode::ALL {
+            for mode in ModeId::DRIVEN {
                 if mode != SingleGripperManipulation {
                     assert_eq!(cfg.mode(mode), &ModeGains::defaults(mode));
                 }
@@ -946,6 +875,18 @@ mod tests {
             msg.contains("loco_manipulation"),
             "should list the known modes: {msg}"
         );
+    }
+
+    #[test]
+    fn a_passive_table_is_a_parse_error_saying_passive_has_no_gains() {
+        let msg = parse_error("[modes.passive]\narm_kp = [1, 1, 1]");
+        assert!(msg.starts_with("test.toml: "), "{msg}");
+        assert!(
+            msg.contains("`modes.passive`: the passive mode has no gains"),
+            "{msg}"
+        );
+        let msg = parse_error("[modes.stance]\n[modes.passive]\n");
+        assert!(msg.contains("passive mode has no gains"), "{msg}");
     }
 
     #[test]
@@ -1147,7 +1088,7 @@ mod tests {
             },
             ..WbicConfig::default()
         };
-        for (m, mode) in OperationMode::ALL.into_iter().enumerate() {
+        for (m, mode) in ModeId::DRIVEN.into_iter().enumerate() {
             let g = cfg.mode_mut(mode);
             let mut k = 0.0;
             let mut next = || {
@@ -1189,7 +1130,7 @@ mod tests {
         for (name, ..) in ModeGains::defaults(Stance).fields() {
             assert_eq!(text.matches(&format!("\n{name} = ")).count(), 6, "{name}");
         }
-        for mode in OperationMode::ALL {
+        for mode in ModeId::DRIVEN {
             assert!(text.contains(&format!("\n[modes.{}]\n", mode.key())));
         }
     }

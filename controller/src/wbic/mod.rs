@@ -4,8 +4,8 @@
 //! nothing allocates after [`Wbic::new`].
 //!
 //! ```
-//! use locoman_controller::wbic::{Task, TaskKind, TaskTarget, Wbic, WbicConfig, WbicInput,
-//!                                OperationMode};
+//! use locoman_controller::wbic::{Task, TaskKind, TaskTarget, Wbic, WbicConfig, WbicInput};
+//! use locoman_types::modes::ModeId;
 //! use locoman_description::Description;
 //! use nalgebra::{Matrix3, Vector3};
 //!
@@ -17,7 +17,7 @@
 //!     Task { kind: TaskKind::TorsoPosition, target: TaskTarget::hold(Vector3::new(0.0, 0.0, 0.28)) },
 //!     Task { kind: TaskKind::TorsoOrientation, target: TaskTarget::hold_rotation(Matrix3::identity()) },
 //! ];
-//! let input = WbicInput { q: &q, v: &v, mode: OperationMode::Stance, stance: [true; 4], tasks: &tasks };
+//! let input = WbicInput { q: &q, v: &v, mode: ModeId::Stance, stance: [true; 4], tasks: &tasks };
 //! let out = wbic.tick(&input).unwrap();
 //! let fz: f64 = out.forces.iter().map(|f| f[2]).sum();
 //! assert!((fz - wbic.total_mass() * 9.81).abs() < 1e-3);
@@ -68,11 +68,12 @@ pub use linalg::{
     dyn_pinv12, dyn_pinv3, pinv12, pinv3, MassFactor, MatN, PinvTolerance, CONTACT_ROWS, NV,
 };
 pub use qp::{ContactQp, QpStatus};
-pub use tasks::{orientation_error, rotation_log, Arm, Leg, Task, TaskKind, TaskTarget};
+pub use tasks::{orientation_error, rotation_log, Task, TaskKind, TaskTarget};
 
 use locoman_description::Description;
 use locoman_model::{Data, Model, TaskFrames};
 use locoman_types::locoman::joint_command_t;
+use locoman_types::modes::ModeId;
 use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 use std::time::Instant;
 
@@ -113,6 +114,9 @@ pub enum WbicError {
     /// The QP solver could not be set up.
     #[error("QP set-up failed: {0}")]
     Setup(String),
+    /// The mode has no gains table (passive: the WBIC does not drive it).
+    #[error("mode {mode} has no WBIC gains")]
+    NoGains { mode: ModeId },
 }
 
 /// Which forces a tick used when the QP gave none.
@@ -132,7 +136,7 @@ pub struct WbicInput<'a> {
     /// Velocity, 24 entries.
     pub v: &'a [f64],
     /// Operation mode: selects the gains.
-    pub mode: OperationMode,
+    pub mode: ModeId,
     /// Feet in stance (FR, FL, RR, RL): they form the contact constraint and carry forces.
     pub stance: [bool; 4],
     /// Tasks, highest priority first (the contact constraint is always above them).
@@ -199,7 +203,7 @@ pub struct WbicOutput {
     pub tasks: [TaskReport; MAX_TASKS],
     pub num_tasks: usize,
     /// Operation mode of the tick.
-    pub mode: OperationMode,
+    pub mode: ModeId,
     /// Where the tick's time went.
     pub times: PhaseTimes,
 }
@@ -234,7 +238,7 @@ impl Default for WbicOutput {
             relaxed: false,
             tasks: [TaskReport::default(); MAX_TASKS],
             num_tasks: 0,
-            mode: OperationMode::Stance,
+            mode: ModeId::Stance,
             times: PhaseTimes::default(),
         }
     }
@@ -364,7 +368,7 @@ impl Wbic {
         wbic.tick(&WbicInput {
             q: &q,
             v: &[0.0; NV],
-            mode: OperationMode::Stance,
+            mode: ModeId::Stance,
             stance: [true; 4],
             tasks: &tasks,
         })?;
@@ -673,6 +677,9 @@ impl Wbic {
     }
 
     fn check(&self, input: &WbicInput) -> Result<(), WbicError> {
+        if self.config.gains(input.mode).is_none() {
+            return Err(WbicError::NoGains { mode: input.mode });
+        }
         let (q, v) = (input.q, input.v);
         if q.len() != NV + 1 || v.len() != NV {
             return Err(WbicError::StateSize {

@@ -4,65 +4,10 @@
 //! world-frame angular velocity `ω_W`, which is what the angular rows of the world-aligned
 //! frame Jacobian produce.
 
+use locoman_types::joints::{Arm, Leg};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::config::ModeGains;
-
-/// A leg, in LCM joint order.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Leg {
-    FrontRight = 0,
-    FrontLeft = 1,
-    RearRight = 2,
-    RearLeft = 3,
-}
-
-impl Leg {
-    pub const ALL: [Leg; 4] = [
-        Leg::FrontRight,
-        Leg::FrontLeft,
-        Leg::RearRight,
-        Leg::RearLeft,
-    ];
-
-    /// Index 0..3 (FR, FL, RR, RL).
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Name of the foot frame in the description.
-    pub fn foot_frame(self) -> &'static str {
-        ["FR_foot", "FL_foot", "RR_foot", "RL_foot"][self.index()]
-    }
-}
-
-/// A loco-manipulator (mounted on a front calf).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Arm {
-    /// On the front-right calf; joints 12..14.
-    Right = 0,
-    /// On the front-left calf; joints 15..17.
-    Left = 1,
-}
-
-impl Arm {
-    pub const ALL: [Arm; 2] = [Arm::Right, Arm::Left];
-
-    /// Index 0..1 (right, left).
-    pub fn index(self) -> usize {
-        self as usize
-    }
-
-    /// Name of the gripper frame in the description.
-    pub fn gripper_frame(self) -> &'static str {
-        ["FR_gripper", "FL_gripper"][self.index()]
-    }
-
-    /// Index of the arm's first joint in the 18-joint order.
-    pub fn first_joint(self) -> usize {
-        12 + 3 * self.index()
-    }
-}
 
 /// What a task tracks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

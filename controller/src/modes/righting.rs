@@ -37,8 +37,8 @@
 use nalgebra::{UnitQuaternion, Vector3};
 use serde::Deserialize;
 
+use crate::config::ConfigError;
 use crate::range::{check, check_each, Range};
-use crate::wbic::ConfigError;
 
 /// One pose of the roll: leg joint angles (hip, thigh, calf), rad, of the right legs (FR, RR)
 /// and of the left legs (FL, RL), reached after `duration` s.

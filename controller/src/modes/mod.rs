@@ -1,0 +1,303 @@
+//! The controller's operation modes and the other states of its state machine, one file each:
+//! what a mode does on entry, on each tick and on a request to leave, its phased transitions
+//! ([`Phases`]), its task stack ([`TaskStack`]) and WBIC gains table (its [`ModeId`]), the
+//! estimator it reads, its stance set, contact loads and grippers. The controller core
+//! (`crate::tick`) calls the hooks of [`Mode`] and never asks which mode it is in.
+//!
+//! The shape is that of Cheetah-Software's `FSM_State` (enter, run, check a transition,
+//! transition, exit) and of copper-rs's task lifecycle (start, one bounded step, stop), with
+//! the modes as structs in one enum dispatched by `match`: nothing is boxed, nothing allocates.
+//!
+//! ```text
+//!            stance request                 done               locomotion request
+//!  PASSIVE ─────────────────► STAND_UP ──────────► STANCE ◄──────────────────────► LOCOMOTION
+//!     ▲  ▲                        │   (the robot is armed)   stance request: the gait   │
+//!     │  └── robot side not ARMED ┴── any state ──────────   finishes its swings first  │
+//!     │                                                                                 │
+//!     └──── passive request ─── DAMPING ◄── safety check failed (tilt, non-finite values,
+//!                                  │        QP failing, WBIC error, righting failed)
+//!                                  └──── stance request: stand up again
+//! ```
+//!
+//! STAND_UP starts with a self-righting when the trunk is not upright (on its back or side)
+//! and returns to it when the trunk falls over during the rise ([`righting`]).
+//!
+//! Every transition between operating modes passes through stance. The manipulation modes
+//! will be further entries next to LOCOMOTION, entered from and left to STANCE the same way.
+
+mod damping;
+mod locomotion;
+mod passive;
+mod phases;
+pub mod righting;
+mod stance;
+mod stand_up;
+mod task_stack;
+
+pub use damping::{Damping, DampingReason};
+pub use locomotion::Locomotion;
+pub use passive::Passive;
+pub use phases::{Phase, Phases};
+pub use stance::{HandOver, Stance};
+pub use stand_up::{Rise, StandUp, StaticStance};
+pub use task_stack::{Reference, TaskStack};
+
+use locoman_types::locoman::{joint_command_t, robot_state_t};
+use locoman_types::modes::{FsmId, ModeId};
+use nalgebra::{UnitQuaternion, Vector3};
+
+use crate::config::ControllerConfig;
+use crate::estimation::{BaseEstimate, EstimatorKind};
+use crate::kinematics::LegKinematics;
+use crate::user::UserInput;
+
+/// What a mode sees of one tick.
+#[derive(Debug)]
+pub struct TickContext<'a> {
+    pub cfg: &'a ControllerConfig,
+    /// The robot state being answered.
+    pub state: &'a robot_state_t,
+    /// Time since the previous state, s.
+    pub dt: f64,
+    /// Leg kinematics at this state (trunk frame).
+    pub legs: &'a LegKinematics,
+    /// The estimate of the mode's estimator, valid when `estimate_ready`.
+    pub estimate: &'a BaseEstimate,
+    pub estimate_ready: bool,
+    /// The operator input in force.
+    pub user: &'a UserInput,
+    /// The stand pose and what the robot does in it.
+    pub posture: &'a mut Posture,
+}
+
+/// The stand pose, where the feet are in it, and the static torques that hold a pose.
+#[derive(Debug)]
+pub struct Posture {
+    /// Joint angles of the stand pose: the legs at `fsm.stand_pose`, the arms stowed.
+    pub stand_pose: [f64; 18],
+    /// Foot centres in the stand pose, trunk frame.
+    pub nominal_feet: [Vector3<f64>; 4],
+    pub statics: StaticStance,
+}
+
+/// How the tick's joint command is made.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Drive {
+    /// The mode wrote the whole command.
+    Joints,
+    /// The WBIC, with the gains of `gains`, the feet in `stance` carrying forces, each foot's
+    /// normal force limited to `load` times `qp.fz_max`, the tasks of the stack, and the
+    /// grippers' openings, rad.
+    Wbic {
+        gains: ModeId,
+        stance: [bool; 4],
+        load: [f64; 4],
+        grippers: [f64; 2],
+    },
+    /// A check of the mode failed: damp.
+    Trip(DampingReason),
+}
+
+/// What one tick of a mode did.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Step {
+    pub drive: Drive,
+    /// The mode to continue in from the next tick (after this tick's command).
+    pub next: Option<Mode>,
+    /// A message for the status's `last_error`.
+    pub note: Option<&'static str>,
+}
+
+impl Step {
+    fn joints() -> Step {
+        Step {
+            drive: Drive::Joints,
+            next: None,
+            note: None,
+        }
+    }
+
+    fn trip(reason: DampingReason) -> Step {
+        Step {
+            drive: Drive::Trip(reason),
+            ..Step::joints()
+        }
+    }
+}
+
+/// What became of an operator's mode request.
+// The next mode by value, as in [`Mode`]: boxing it would allocate at the transition.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    /// Nothing more to do: forget it.
+    Done,
+    /// Not yet: ask again next tick (the mode may be preparing for it).
+    Wait,
+    /// Switch to `Mode` now; `done` says whether that fulfils the request.
+    Enter(Mode, bool),
+}
+
+/// What the core needs to know of a mode beyond its hooks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Traits {
+    /// The state as published (`controller_status_t.fsm_state`).
+    pub id: FsmId,
+    /// The estimator whose estimate the mode reads and publishes.
+    pub estimator: EstimatorKind,
+    /// Whether the estimate in use stays valid on entering the mode; if not, the estimator
+    /// stops until a mode restarts it ([`Mode::restarts_estimator`]).
+    pub keeps_estimate: bool,
+    /// Whether the controller commands torques (the robot side must be armed).
+    pub commands_torque: bool,
+    /// Whether the WBIC drives the mode (its estimate is checked first: finite, not tilted).
+    pub wbic: bool,
+    /// Whether entering the mode sends an ARM.
+    pub arms_on_entry: bool,
+}
+
+/// The state machine's state: one mode struct per state.
+// Held by value: boxing the stand-up would allocate at every transition into it.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, PartialEq)]
+pub enum Mode {
+    Passive(Passive),
+    StandUp(StandUp),
+    Stance(Stance),
+    Locomotion(Locomotion),
+    Damping(Damping),
+}
+
+impl Mode {
+    /// Whether an operator may ask for `mode` (the others come in a later version).
+    pub const fn available(mode: ModeId) -> bool {
+        matches!(mode, ModeId::Passive | ModeId::Stance | ModeId::Locomotion)
+    }
+
+    pub fn traits(&self) -> Traits {
+        match self {
+            Mode::Passive(_) => passive_traits(FsmId::Passive),
+            Mode::StandUp(_) => StandUp::TRAITS,
+            Mode::Stance(_) => Stance::TRAITS,
+            Mode::Locomotion(_) => Locomotion::TRAITS,
+            Mode::Damping(_) => passive_traits(FsmId::Damping),
+        }
+    }
+
+    /// The state's `controller_status_t.FSM_*` code.
+    pub fn code(&self) -> i8 {
+        self.traits().id.code()
+    }
+
+    /// Whether the mode restarts its estimator's world frame this tick (before it runs).
+    pub fn restarts_estimator(&self) -> bool {
+        match self {
+            Mode::StandUp(s) => s.restarts_estimator(),
+            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => false,
+        }
+    }
+
+    /// How much each foot is expected in contact, 0..1 (for the contact estimate).
+    pub fn contact_plan(&self) -> [f64; 4] {
+        match self {
+            Mode::Locomotion(l) => l.contact_plan(),
+            Mode::Passive(_) | Mode::StandUp(_) | Mode::Stance(_) | Mode::Damping(_) => [1.0; 4],
+        }
+    }
+
+    /// Whether to send an ARM with this tick's command (the robot side takes one only once it
+    /// has accepted a command, so a mode that needs it armed repeats it).
+    pub fn wants_arm(&self, state: &robot_state_t) -> bool {
+        match self {
+            Mode::StandUp(_) => state.mode != robot_state_t::MODE_ARMED,
+            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => false,
+        }
+    }
+
+    /// Whether the robot side may still report not armed (just after the ARM).
+    pub fn in_arm_grace(&self, cfg: &ControllerConfig) -> bool {
+        match self {
+            Mode::StandUp(s) => s.in_arm_grace(cfg),
+            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => false,
+        }
+    }
+
+    /// `controller_status_t.transition_progress`: how far the mode's phased transition is,
+    /// 1 when it has none running.
+    pub fn transition_progress(&self) -> f64 {
+        match self {
+            Mode::StandUp(s) => s.transition_progress(),
+            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => 1.0,
+        }
+    }
+
+    /// An operator asks for `req` (Cheetah's check-transition).
+    pub fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request {
+        if req == ModeId::Passive {
+            return Request::Enter(Mode::Passive(Passive), true);
+        }
+        match self {
+            // Stand up first; a locomotion request stays pending until stance.
+            Mode::Passive(_) | Mode::Damping(_) => Request::Enter(
+                Mode::StandUp(StandUp::enter(ctx.cfg, ctx.state)),
+                req == ModeId::Stance,
+            ),
+            Mode::StandUp(_) => Request::Wait,
+            Mode::Stance(s) => s.request(req, ctx),
+            Mode::Locomotion(l) => l.request(req),
+        }
+    }
+
+    /// One tick: the joint command (into `cmd`) or the WBIC's tasks (into `tasks`).
+    pub fn run(
+        &mut self,
+        ctx: &mut TickContext<'_>,
+        cmd: &mut joint_command_t,
+        tasks: &mut TaskStack,
+    ) -> Step {
+        match self {
+            Mode::Passive(p) => {
+                p.run(ctx.state, cmd);
+                Step::joints()
+            }
+            Mode::Damping(d) => {
+                d.run(ctx.state, cmd);
+                Step::joints()
+            }
+            Mode::StandUp(s) => s.run(ctx, cmd),
+            Mode::Stance(s) => s.run(ctx, tasks),
+            Mode::Locomotion(l) => l.run(ctx, tasks),
+        }
+    }
+
+    /// After the WBIC has filled `cmd`: the mode's last word on it, and the mode to continue
+    /// in.
+    pub fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
+        match self {
+            Mode::Stance(s) => {
+                s.finish(ctx, cmd);
+                None
+            }
+            Mode::Locomotion(l) => l.finish(ctx),
+            Mode::Passive(_) | Mode::StandUp(_) | Mode::Damping(_) => None,
+        }
+    }
+}
+
+/// PASSIVE and DAMPING: no torque, no estimate.
+const fn passive_traits(id: FsmId) -> Traits {
+    Traits {
+        id,
+        estimator: EstimatorKind::Kalman,
+        keeps_estimate: false,
+        commands_torque: false,
+        wbic: false,
+        arms_on_entry: false,
+    }
+}
+
+/// The trunk orientation the IMU reports (body to world).
+fn imu_orientation(state: &robot_state_t) -> UnitQuaternion<f64> {
+    let q = state.imu_quat;
+    UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+}
