@@ -422,6 +422,7 @@ impl Controller {
         if let Some(note) = step.note {
             self.set_error(note);
         }
+        let mut next = step.next;
         match step.drive {
             Drive::Joints => {}
             Drive::Trip(reason) => {
@@ -456,13 +457,12 @@ impl Controller {
                     &self.user,
                     &mut self.posture,
                 );
-                if let Some(next) = self.mode.finish(&mut ctx, &mut self.out.command) {
-                    self.switch(next);
+                if let Some(mode) = self.mode.finish(&mut ctx, &mut self.out.command) {
+                    next = Some(mode);
                 }
-                return;
             }
         }
-        if let Some(next) = step.next {
+        if let Some(next) = next {
             self.switch(next);
         }
     }

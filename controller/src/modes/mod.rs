@@ -102,7 +102,8 @@ pub enum Drive {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
     pub drive: Drive,
-    /// The mode to continue in from the next tick (after this tick's command).
+    /// The mode to continue in from the next tick (after this tick's command; for a WBIC
+    /// mode, [`Mode::finish`] may name another).
     pub next: Option<Mode>,
     /// A message for the status's `last_error`.
     pub note: Option<&'static str>,
