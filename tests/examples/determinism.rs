@@ -28,9 +28,9 @@ use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use lcm_codec::Message;
-use locoman_controller::scenario::Scenario;
 use locoman_controller::Controller;
 use locoman_description::Description;
+use locoman_operator::scenario::Scenario;
 use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
