@@ -66,6 +66,7 @@ use std::sync::{Arc, Mutex};
 use std::thread;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use clap::{Parser, ValueEnum};
 use lcm::Lcm;
 use locoman_types::locoman::{joint_command_t, robot_state_t};
 use locoman_types::Message;
@@ -109,54 +110,86 @@ struct Config {
     filters: Vec<String>,
 }
 
-const USAGE: &str = "usage: pingpong [--quick] [--trips N] [--rounds N] [--warmup N] [--timeout-ms MS] [FILTER...]
-  defaults: 5000 trips in 5 rounds, 200 warm-up per round, 100 ms; --quick: 300 trips, 1 round, 50 warm-up
-  FILTER selects the cases whose key starts with it or has it as a word, e.g. `rust-c`, `python`
-  (keys: rust-rust-controller rust-rust-echo rust-c-echo c-c-echo c-rust-echo rust-python-echo)";
+const CASES_HELP: &str = "\
+Defaults: 5000 trips in 5 rounds, 200 warm-up per round, 100 ms; --quick: 300 trips, 1 round, 50 \
+warm-up. FILTER selects the cases whose key starts with it or has it as a word, e.g. `rust-c`, \
+`python` (keys: rust-rust-controller rust-rust-echo rust-c-echo c-c-echo c-rust-echo \
+rust-python-echo).";
 
-fn parse_args(args: &[String]) -> Result<Option<Config>> {
-    fn number(flag: &str, v: Option<&String>) -> Result<usize> {
-        let v = v.ok_or_else(|| format!("{flag} needs a value"))?;
-        Ok(v.parse()
-            .map_err(|_| format!("{flag}: not a number: {v}"))?)
+/// LCM round-trip latency over UDP multicast: Rust against Rust, the official C library and the
+/// official Python module.
+#[derive(Debug, Parser)]
+#[command(name = "pingpong", after_help = CASES_HELP)]
+struct Args {
+    /// The full measurement (`cargo bench` passes it); without it the run is a --quick one
+    #[arg(long)]
+    bench: bool,
+    /// A smoke test (under a second)
+    #[arg(long)]
+    quick: bool,
+    /// Measured round trips per case, over all rounds
+    #[arg(long, value_name = "N", value_parser = positive)]
+    trips: Option<usize>,
+    /// Run the cases this many times in turn, each with a fresh responder (at most --trips)
+    #[arg(long, value_name = "N", value_parser = positive)]
+    rounds: Option<usize>,
+    /// Unmeasured round trips after each responder start
+    #[arg(long, value_name = "N")]
+    warmup: Option<usize>,
+    /// An answer not back within MS counts as lost
+    #[arg(long, value_name = "MS", default_value_t = 100, value_parser = positive)]
+    timeout_ms: usize,
+    /// Only these cases
+    #[arg(value_name = "FILTER")]
+    filters: Vec<String>,
+    /// Run as a case's responder (the bench starts itself so)
+    #[arg(long, value_name = "KIND", hide = true)]
+    responder: Option<ResponderKind>,
+    /// Responder: exit after this long without a message
+    #[arg(long, value_name = "MS", default_value_t = RESPONDER_IDLE_MS, hide = true, requires = "responder")]
+    idle_ms: u64,
+    /// Responder: exit after answering this many (0: no limit)
+    #[arg(
+        long,
+        value_name = "N",
+        default_value_t = 0,
+        hide = true,
+        requires = "responder"
+    )]
+    max: u64,
+}
+
+/// What the Rust responder does with a ping.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum ResponderKind {
+    /// As the LocoMan controller: decode the state, answer with a joint command.
+    Controller,
+    /// Republish the bytes unchanged.
+    Echo,
+}
+
+fn positive(v: &str) -> Result<usize, String> {
+    match v.parse::<usize>() {
+        Ok(n) if n > 0 => Ok(n),
+        _ => Err("must be a positive whole number".into()),
     }
-    let (mut bench, mut quick) = (false, false);
-    let (mut trips, mut rounds, mut warmup, mut timeout_ms) = (None, None, None, 100);
-    let mut filters = Vec::new();
-    let mut it = args.iter();
-    while let Some(a) = it.next() {
-        match a.as_str() {
-            "--bench" => bench = true,
-            "--quick" => quick = true,
-            "--trips" => trips = Some(number(a, it.next())?),
-            "--rounds" => rounds = Some(number(a, it.next())?),
-            "--warmup" => warmup = Some(number(a, it.next())?),
-            "--timeout-ms" => timeout_ms = number(a, it.next())?,
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(None);
-            }
-            s if s.starts_with('-') => return Err(format!("unknown option {s}\n{USAGE}").into()),
-            s => filters.push(s.to_owned()),
-        }
-    }
-    let quick = quick || !bench;
-    let trips = trips.unwrap_or(if quick { 300 } else { 5000 });
-    let rounds = rounds.unwrap_or(if quick { 1 } else { 5 });
-    if trips == 0 || rounds == 0 || timeout_ms == 0 {
-        return Err("--trips, --rounds and --timeout-ms must be positive".into());
-    }
+}
+
+fn config(args: Args) -> Result<Config> {
+    let quick = args.quick || !args.bench;
+    let trips = args.trips.unwrap_or(if quick { 300 } else { 5000 });
+    let rounds = args.rounds.unwrap_or(if quick { 1 } else { 5 });
     if rounds > trips {
         return Err("--rounds must not exceed --trips".into());
     }
-    Ok(Some(Config {
-        warmup: warmup.unwrap_or(if quick { 50 } else { 200 }),
+    Ok(Config {
+        warmup: args.warmup.unwrap_or(if quick { 50 } else { 200 }),
         trips,
         rounds,
-        timeout: Duration::from_millis(timeout_ms as u64),
+        timeout: Duration::from_millis(args.timeout_ms as u64),
         quick,
-        filters,
-    }))
+        filters: args.filters,
+    })
 }
 
 // ------------------------------------------------------------------------------------------
@@ -1064,7 +1097,7 @@ fn run(cfg: &Config) -> Result<bool> {
         .copied()
         .collect();
     if cases.is_empty() {
-        return Err(format!("no case matches {:?}\n{USAGE}", cfg.filters).into());
+        return Err(format!("no case matches {:?}\n{CASES_HELP}", cfg.filters).into());
     }
 
     let dir = peers_dir()?;
@@ -1248,18 +1281,7 @@ fn run(cfg: &Config) -> Result<bool> {
 // Responder (`--responder controller|echo`)
 // ------------------------------------------------------------------------------------------
 
-fn responder(args: &[String]) -> Result<ExitCode> {
-    let kind = args.first().map(String::as_str).unwrap_or("");
-    let (mut idle_ms, mut max) = (RESPONDER_IDLE_MS, 0u64);
-    let mut it = args.iter().skip(1);
-    while let Some(a) = it.next() {
-        let v = it.next().ok_or_else(|| format!("{a} needs a value"))?;
-        match a.as_str() {
-            "--idle-ms" => idle_ms = v.parse()?,
-            "--max" => max = v.parse()?,
-            _ => return Err(format!("unknown responder option {a}").into()),
-        }
-    }
+fn responder(kind: ResponderKind, idle_ms: u64, max: u64) -> Result<ExitCode> {
     if !lcm::netns::inside(lcm::netns::Setup::Multicast) {
         return Err("the responder only runs inside the bench's private network namespace".into());
     }
@@ -1275,7 +1297,7 @@ fn responder(args: &[String]) -> Result<ExitCode> {
     };
     let mut answered = 0u64;
     match kind {
-        "controller" => {
+        ResponderKind::Controller => {
             // As locoman-controller: states into a channel, one command per state.
             let (sub, states) = lcm.subscribe_channel::<robot_state_t>(PING, 64)?;
             let start = Instant::now();
@@ -1300,7 +1322,7 @@ fn responder(args: &[String]) -> Result<ExitCode> {
                 .into());
             }
         }
-        "echo" => {
+        ResponderKind::Echo => {
             let inbox = Arc::new(Mutex::new(Inbox::default()));
             let sink = inbox.clone();
             lcm.subscribe_raw(PING, move |m| {
@@ -1320,7 +1342,6 @@ fn responder(args: &[String]) -> Result<ExitCode> {
                 }
             }
         }
-        other => return Err(format!("unknown responder {other:?} (controller, echo)").into()),
     }
     Ok(ExitCode::SUCCESS)
 }
@@ -1328,9 +1349,11 @@ fn responder(args: &[String]) -> Result<ExitCode> {
 // ------------------------------------------------------------------------------------------
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.first().is_some_and(|a| a == "--responder") {
-        return match responder(&args[1..]) {
+    // Passed on unchanged when the bench re-executes itself in a network namespace.
+    let raw: Vec<String> = std::env::args().skip(1).collect();
+    let args = Args::parse();
+    if let Some(kind) = args.responder {
+        return match responder(kind, args.idle_ms, args.max) {
             Ok(code) => code,
             Err(e) => {
                 eprintln!("pingpong responder: {e}");
@@ -1338,9 +1361,8 @@ fn main() -> ExitCode {
             }
         };
     }
-    let cfg = match parse_args(&args) {
-        Ok(Some(cfg)) => cfg,
-        Ok(None) => return ExitCode::SUCCESS,
+    let cfg = match config(args) {
+        Ok(cfg) => cfg,
         Err(e) => {
             eprintln!("pingpong: {e}");
             return ExitCode::from(2);
@@ -1350,7 +1372,7 @@ fn main() -> ExitCode {
         // Multicast only inside a private network namespace: run again through netns.sh.
         let script = workspace().join("scripts/netns.sh");
         let err = match std::env::current_exe() {
-            Ok(exe) => Command::new(&script).arg(exe).args(&args).exec(),
+            Ok(exe) => Command::new(&script).arg(exe).args(&raw).exec(),
             Err(e) => e,
         };
         eprintln!(

@@ -9,10 +9,18 @@
 
 use std::time::Duration;
 
+use clap::Parser;
+
+/// Publishes a message and receives it back.
+#[derive(Debug, Parser)]
+struct Args {
+    /// LCM URL
+    #[arg(default_value = "memq://")]
+    url: String,
+}
+
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let url = std::env::args()
-        .nth(1)
-        .unwrap_or_else(|| "memq://".to_owned());
+    let url = Args::parse().url;
     let lcm = lcm::Lcm::new(Some(&url))?;
     let (tx, rx) = std::sync::mpsc::channel();
     lcm.subscribe_raw("EXAMPLE", move |m| {

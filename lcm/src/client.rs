@@ -730,12 +730,15 @@ impl Lcm {
     /// handler.
     pub fn handle(&self) -> Result<()> {
         let guard = self.begin_handling()?;
+        clear_errno();
         // SAFETY: `raw` is live; handlers are our trampoline with live `SubState`s.
         let rc = unsafe { ffi::lcm_handle(self.raw.as_ptr()) };
+        // Read before anything else can overwrite errno.
+        let os_error = io::Error::last_os_error();
         drop(guard);
         self.take_panic()?;
         if rc != 0 {
-            return Err(Error::Handle);
+            return Err(Error::Handle { source: os_error });
         }
         Ok(())
     }
@@ -744,6 +747,10 @@ impl Lcm {
     /// capped at `i32::MAX` ms). Returns `true` if a message arrived (and was dispatched to the
     /// subscriptions that match its channel, possibly none), `false` on timeout. A
     /// zero timeout dispatches a message that is already waiting, if any, without blocking.
+    ///
+    /// A signal that arrives during the wait ends it early with `false`, like a timeout: the
+    /// wait is not restarted (whatever `SA_RESTART` says, `poll` never is), so that a loop
+    /// around this call sees the stop flag its signal handler set.
     pub fn handle_timeout(&self, timeout: Duration) -> Result<bool> {
         let mut ms = timeout.as_millis();
         if Duration::from_millis(ms as u64) < timeout {
@@ -751,14 +758,18 @@ impl Lcm {
         }
         let ms = c_int::try_from(ms).unwrap_or(c_int::MAX);
         let guard = self.begin_handling()?;
+        clear_errno();
         // SAFETY: as in `handle`; `ms` is not negative.
         let rc = unsafe { ffi::lcm_handle_timeout(self.raw.as_ptr(), ms) };
+        // Read before anything else can overwrite errno.
+        let os_error = io::Error::last_os_error();
         drop(guard);
         self.take_panic()?;
         match rc {
             n if n > 0 => Ok(true),
             0 => Ok(false),
-            _ => Err(Error::Handle),
+            _ if os_error.kind() == io::ErrorKind::Interrupted => Ok(false),
+            _ => Err(Error::Handle { source: os_error }),
         }
     }
 
@@ -811,6 +822,16 @@ impl Drop for Lcm {
             }
             drop(Box::from_raw(shared));
         }
+    }
+}
+
+/// Sets `errno` to 0, so that a C call which fails without setting it is not blamed on an
+/// older failure (a stale `EINTR` would pass for an interrupted wait).
+fn clear_errno() {
+    #[cfg(any(target_os = "linux", target_os = "android"))]
+    // SAFETY: `__errno_location` returns this thread's errno slot, always valid to write.
+    unsafe {
+        *libc::__errno_location() = 0;
     }
 }
 

@@ -117,9 +117,15 @@ pub enum Error {
         value: u128,
     },
 
-    /// `lcm_handle` / `lcm_handle_timeout` reported an error.
-    #[error("lcm_handle failed (the LCM C library printed the reason on stderr)")]
-    Handle,
+    /// `lcm_handle` / `lcm_handle_timeout` reported an error. A wait that a signal interrupted
+    /// is not one: [`Lcm::handle_timeout`](crate::Lcm::handle_timeout) returns `false` then.
+    #[error("lcm_handle failed: {source} (the LCM C library may have printed more on stderr)")]
+    Handle {
+        /// `errno` right after the call; the C library does not always set it, so it may read
+        /// "Success".
+        #[source]
+        source: std::io::Error,
+    },
 
     /// A message handler panicked. The panic was caught at the FFI boundary; the subscription
     /// stays active and the next `handle*` call dispatches the next message normally.
