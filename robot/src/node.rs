@@ -12,13 +12,21 @@
 //!
 //! Incoming messages are handled by LCM callbacks that feed the [`Runtime`] directly, stamped
 //! with the backend time of the tick they arrive in. Nothing allocates per tick after start-up.
+//!
+//! Stopping: when `stop` is set (a process's SIGINT/SIGTERM handler does that) the loop latches
+//! an e-stop in the runtime, exactly as an `estop_t` STOP on LOCOMAN_ESTOP would, so the
+//! actuators damp at once (the runtime's `estop` setting; damping by default) and no ARM can
+//! undo it. It then keeps running the servo loop and publishing states for
+//! [`NodeConfig::stop_damping_us`] of backend time, without waiting for answers, so that a
+//! standing robot sits down and every peer sees the stop, and only then calls the backend's
+//! `safe_stop`. A run that reaches its `duration_us` ends without that phase.
 
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use locoman_types::channels;
-use locoman_types::locoman::{joint_command_t, robot_state_t, sim_truth_t};
+use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t, sim_truth_t};
 
 use crate::backend::{ActuatorCommand, Backend, BackendError, Sensors};
 use crate::runtime::Runtime;
@@ -48,6 +56,10 @@ pub struct NodeConfig {
     /// Fault injection for robustness tests: lose incoming commands at random, as a lossy link
     /// would. Default none.
     pub command_drop: Option<CommandDrop>,
+    /// After a stop request, keep damping (and publishing states) for this much backend time
+    /// before the backend's `safe_stop`, µs. Default 1 000 000: a standing Go1 sits down in
+    /// about a second under the runtime's damping.
+    pub stop_damping_us: i64,
 }
 
 /// Random loss of incoming commands (seeded, so a lockstep run stays reproducible). A lost
@@ -70,6 +82,7 @@ impl Default for NodeConfig {
             duration_us: None,
             jitter_samples: 200_000,
             command_drop: None,
+            stop_damping_us: 1_000_000,
         }
     }
 }
@@ -91,6 +104,9 @@ pub struct RunStats {
     pub end_time_us: i64,
     /// Commands lost on purpose ([`NodeConfig::command_drop`]).
     pub commands_dropped: u64,
+    /// Whether the run ended on a stop request (then through the damping phase) rather than at
+    /// its duration.
+    pub stopped: bool,
 }
 
 /// Why the loop stopped with an error.
@@ -102,8 +118,9 @@ pub enum NodeError {
     Backend(#[from] BackendError),
 }
 
-/// Runs the robot side until the duration is reached or `stop` is set. On every exit path the
-/// backend is left safe (`safe_stop`).
+/// Runs the robot side until the duration is reached or `stop` is set (then through the
+/// damping phase of the module docs). On every exit path the backend is left safe
+/// (`safe_stop`).
 pub fn run<B: Backend>(
     backend: &mut B,
     runtime: Runtime,
@@ -224,6 +241,14 @@ fn run_loop<B: Backend>(
     let mut last_tick = start;
     backend.read(&mut sensors)?;
     let end_us = config.duration_us.map(|d| sensors.time_us + d);
+    // Backend time at which the damping phase after a stop request ends.
+    let mut stop_at_us: Option<i64> = None;
+    let stop_request = lcm_codec::Message::encode_to_vec(&estop_t {
+        action: estop_t::ACTION_STOP,
+        source: "robot-side stop request".into(),
+        ..Default::default()
+    })
+    .expect("an estop_t always encodes");
 
     'outer: loop {
         // One control period: publish the state, (lockstep) wait for its answer, then the
@@ -241,7 +266,10 @@ fn run_loop<B: Backend>(
         }
         stats.states_published += 1;
 
-        if let Pacing::Lockstep { answer_timeout } = config.pacing {
+        if stop_at_us.is_none() && stop.load(Ordering::Relaxed) {
+            stop_at_us = Some(begin_stop(shared, &stop_request, sensors.time_us, config));
+        }
+        if let (Pacing::Lockstep { answer_timeout }, None) = (config.pacing, stop_at_us) {
             let asked = Instant::now();
             let deadline = asked + answer_timeout;
             loop {
@@ -269,7 +297,14 @@ fn run_loop<B: Backend>(
         }
 
         for _ in 0..config.servo_per_control {
-            if stop.load(Ordering::Relaxed) || end_us.is_some_and(|e| sensors.time_us >= e) {
+            if stop_at_us.is_none() && stop.load(Ordering::Relaxed) {
+                stop_at_us = Some(begin_stop(shared, &stop_request, sensors.time_us, config));
+            }
+            let done = match stop_at_us {
+                Some(at) => sensors.time_us >= at,
+                None => end_us.is_some_and(|e| sensors.time_us >= e),
+            };
+            if done {
                 break 'outer;
             }
             if config.pacing == Pacing::Realtime {
@@ -311,7 +346,23 @@ fn run_loop<B: Backend>(
     stats.wall = start.elapsed();
     stats.end_time_us = sensors.time_us;
     stats.commands_dropped = drops.count.load(Ordering::Relaxed);
+    stats.stopped = stop_at_us.is_some();
     Ok(stats)
+}
+
+/// Latches the e-stop of a stop request (`stop_request`: an encoded `estop_t` STOP) at backend
+/// time `now_us`; returns when the damping phase ends.
+fn begin_stop(
+    shared: &Mutex<Runtime>,
+    stop_request: &[u8],
+    now_us: i64,
+    config: &NodeConfig,
+) -> i64 {
+    shared
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .handle_safety_bytes(stop_request, now_us);
+    now_us + config.stop_damping_us.max(0)
 }
 
 /// Sleeps until `t`: the OS sleep for all but the last 100 µs, then a spin, so that ticks start
