@@ -1,117 +1,113 @@
 //! `locoman-sim`: the robot-side runtime with MuJoCo as its backend. It speaks the channels of
 //! the real robot (LOCOMAN_STATE out, LOCOMAN_COMMAND and LOCOMAN_ESTOP in) and publishes the
 //! simulator's ground truth on LOCOMAN_SIM_TRUTH.
+//!
+//! SIGINT and SIGTERM stop it as a stop request stops the real robot side: an e-stop latched
+//! (damping), a second of damping with the states still published, then the summary on stdout
+//! and exit status 0 (see `locoman_robot::node`).
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
 use std::time::Duration;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result};
+use clap::{Parser, ValueEnum};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
 use locoman_sim::{InitialPose, MujocoBackend, SimConfig};
 
-const USAGE: &str = "\
-usage: locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose POSE]
-                   [--lcm-url URL] [--config SIM.toml] [--answer-timeout-ms MS]
-                   [--drop-commands P]
-       locoman-sim --snapshot FILE.png [--pose POSE] [--config SIM.toml]
-
-  --lockstep           after publishing state k, wait for the command answering k, then advance
-                       one control period (2.5 ms) of physics: deterministic, as fast as the
-                       peer answers (default)
-  --realtime           pace the 2 kHz servo loop to the wall clock; overruns are reported
-  --duration SECONDS   simulated time to run (default: until killed)
-  --pose POSE          initial pose: lying (default), standing, or on_back (for self-righting)
-  --lcm-url URL        LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)
-  --config FILE        simulation settings (TOML, keys of locoman_sim::SimConfig)
-  --answer-timeout-ms  lockstep: wall time to wait for an answer before advancing (default 100);
-                       a missing answer is handled by the watchdog, exactly as on the robot
-  --drop-commands P    lose each incoming command with probability P (seeded, reproducible), as
-                       a lossy link would; for robustness runs (default 0)
-  --snapshot FILE      write a PNG of the robot in its initial pose (headless, EGL) and exit
-
-The robot side starts PASSIVE: send estop_t{action = ACTION_ARM} on LOCOMAN_ESTOP once commands
-are flowing (see robot/src/runtime.rs for the modes).";
-
+/// The robot-side runtime with MuJoCo as its backend, on the real robot's LCM channels.
+#[derive(Debug, Parser)]
+#[command(
+    name = "locoman-sim",
+    override_usage = "locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose POSE]\n                   \
+                      [--lcm-url URL] [--config SIM.toml] [--answer-timeout-ms MS]\n                   \
+                      [--drop-commands P]\n       \
+                      locoman-sim --snapshot FILE.png [--pose POSE] [--config SIM.toml]",
+    after_help = "The robot side starts PASSIVE: send estop_t{action = ACTION_ARM} on LOCOMAN_ESTOP \
+                  once commands are flowing (see robot/src/runtime.rs for the modes). SIGINT or \
+                  SIGTERM latch an e-stop (damping), damp for 1 s of simulated time with the \
+                  states still published, then exit."
+)]
 struct Args {
-    pacing: Pacing,
-    duration_s: Option<f64>,
-    pose: InitialPose,
-    url: Option<String>,
+    /// After publishing state k, wait for the command answering k, then advance one control
+    /// period (2.5 ms) of physics: deterministic, as fast as the peer answers (default)
+    #[arg(long, overrides_with = "realtime")]
+    lockstep: bool,
+    /// Pace the 2 kHz servo loop to the wall clock; overruns are reported
+    #[arg(long, overrides_with = "lockstep")]
+    realtime: bool,
+    /// Simulated time to run (default: until killed)
+    #[arg(long, value_name = "SECONDS", value_parser = positive_seconds, allow_negative_numbers = true)]
+    duration: Option<f64>,
+    /// Initial pose (on_back: for self-righting)
+    #[arg(long, value_name = "POSE", value_enum, default_value_t = Pose::Lying)]
+    pose: Pose,
+    /// LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)
+    #[arg(long, value_name = "URL")]
+    lcm_url: Option<String>,
+    /// Simulation settings (TOML, keys of locoman_sim::SimConfig)
+    #[arg(long, value_name = "SIM.toml")]
     config: Option<PathBuf>,
-    snapshot: Option<PathBuf>,
+    /// Lockstep: wall time to wait for an answer before advancing; a missing answer is handled
+    /// by the watchdog, exactly as on the robot
+    #[arg(long, value_name = "MS", default_value_t = 100)]
     answer_timeout_ms: u64,
+    /// Lose each incoming command with probability P (seeded, reproducible), as a lossy link
+    /// would; for robustness runs
+    #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability, allow_negative_numbers = true)]
     drop_commands: f64,
+    /// Write a PNG of the robot in its initial pose (headless, EGL) and exit
+    #[arg(long, value_name = "FILE.png")]
+    snapshot: Option<PathBuf>,
 }
 
-fn parse_args() -> Result<Option<Args>> {
-    let mut a = Args {
-        pacing: Pacing::Realtime,
-        duration_s: None,
-        pose: InitialPose::Lying,
-        url: None,
-        config: None,
-        snapshot: None,
-        answer_timeout_ms: 100,
-        drop_commands: 0.0,
-    };
-    let mut lockstep = true;
-    let mut it = std::env::args().skip(1);
-    while let Some(arg) = it.next() {
-        let mut value = |name: &str| it.next().with_context(|| format!("{name} needs a value"));
-        match arg.as_str() {
-            "-h" | "--help" => {
-                println!("{USAGE}");
-                return Ok(None);
-            }
-            "--lockstep" => lockstep = true,
-            "--realtime" => lockstep = false,
-            "--duration" => {
-                let v = value("--duration")?;
-                let s: f64 = v.parse().with_context(|| format!("--duration {v:?}"))?;
-                if !(s.is_finite() && s > 0.0) {
-                    bail!("--duration must be a positive number of seconds, not {v}");
-                }
-                a.duration_s = Some(s);
-            }
-            "--pose" => {
-                a.pose = match value("--pose")?.as_str() {
-                    "lying" => InitialPose::Lying,
-                    "standing" => InitialPose::Standing,
-                    "on_back" => InitialPose::OnBack,
-                    other => bail!("--pose must be lying, standing or on_back, not {other:?}"),
-                }
-            }
-            "--lcm-url" => a.url = Some(value("--lcm-url")?),
-            "--config" => a.config = Some(value("--config")?.into()),
-            "--snapshot" => a.snapshot = Some(value("--snapshot")?.into()),
-            "--answer-timeout-ms" => {
-                let v = value("--answer-timeout-ms")?;
-                a.answer_timeout_ms = v
-                    .parse()
-                    .with_context(|| format!("--answer-timeout-ms {v:?}"))?;
-            }
-            "--drop-commands" => {
-                let v = value("--drop-commands")?;
-                let p: f64 = v
-                    .parse()
-                    .with_context(|| format!("--drop-commands {v:?}"))?;
-                if !(0.0..1.0).contains(&p) {
-                    bail!("--drop-commands must be a probability in [0, 1), not {v}");
-                }
-                a.drop_commands = p;
-            }
-            other => bail!("unknown argument {other:?}\n\n{USAGE}"),
+/// `--pose`, spelled as in the simulation settings (`initial_pose`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum Pose {
+    Lying,
+    Standing,
+    #[value(name = "on_back")]
+    OnBack,
+}
+
+impl From<Pose> for InitialPose {
+    fn from(p: Pose) -> InitialPose {
+        match p {
+            Pose::Lying => InitialPose::Lying,
+            Pose::Standing => InitialPose::Standing,
+            Pose::OnBack => InitialPose::OnBack,
         }
     }
-    if lockstep {
-        a.pacing = Pacing::Lockstep {
-            answer_timeout: Duration::from_millis(a.answer_timeout_ms),
-        };
+}
+
+fn positive_seconds(v: &str) -> Result<f64, String> {
+    match v.parse::<f64>() {
+        Ok(s) if s.is_finite() && s > 0.0 => Ok(s),
+        _ => Err("must be a positive number of seconds".into()),
     }
-    Ok(Some(a))
+}
+
+fn probability(v: &str) -> Result<f64, String> {
+    match v.parse::<f64>() {
+        Ok(p) if (0.0..1.0).contains(&p) => Ok(p),
+        _ => Err("must be a probability in [0, 1)".into()),
+    }
+}
+
+impl Args {
+    fn pacing(&self) -> Pacing {
+        if self.realtime {
+            Pacing::Realtime
+        } else {
+            Pacing::Lockstep {
+                answer_timeout: Duration::from_millis(self.answer_timeout_ms),
+            }
+        }
+    }
 }
 
 fn load_config(path: Option<&PathBuf>, pose: InitialPose) -> Result<SimConfig> {
@@ -136,19 +132,26 @@ fn load_config(path: Option<&PathBuf>, pose: InitialPose) -> Result<SimConfig> {
 }
 
 fn main() -> Result<()> {
+    let args = Args::parse();
     tracing_subscriber::fmt()
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
         )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
         .init();
-    let Some(args) = parse_args()? else {
-        return Ok(());
-    };
+    let stop = Arc::new(AtomicBool::new(false));
+    for signal in [signal_hook::consts::SIGINT, signal_hook::consts::SIGTERM] {
+        signal_hook::flag::register(signal, Arc::clone(&stop))
+            .context("cannot install the SIGINT/SIGTERM handlers")?;
+    }
+    let pose = InitialPose::from(args.pose);
+    let pacing = args.pacing();
     // SAFETY: called once, before any MuJoCo model exists and before other threads use MuJoCo;
     // MuJoCo's warnings then go to the log instead of a MUJOCO_LOG.TXT in the working directory.
     unsafe { mujoco_rs::logging::install_logging_hook() };
     locoman_sim::check_mujoco_version().map_err(anyhow::Error::msg)?;
-    let config = load_config(args.config.as_ref(), args.pose)?;
+    let config = load_config(args.config.as_ref(), pose)?;
     let mut backend = MujocoBackend::new(config).context("cannot build the simulated robot")?;
 
     if let Some(path) = &args.snapshot {
@@ -161,19 +164,21 @@ fn main() -> Result<()> {
     let limits = JointLimits::from_description(&desc).context("robot description")?;
     let runtime =
         Runtime::new(RuntimeConfig::default(), limits).context("robot runtime settings")?;
-    let lcm = lcm::Lcm::new(args.url.as_deref()).context("cannot open LCM")?;
+    let lcm = lcm::Lcm::new(args.lcm_url.as_deref()).context("cannot open LCM")?;
     let node_config = NodeConfig {
-        pacing: args.pacing,
-        duration_us: args.duration_s.map(|s| (s * 1e6).round() as i64),
+        pacing,
+        duration_us: args.duration.map(|s| (s * 1e6).round() as i64),
         command_drop: (args.drop_commands > 0.0).then_some(node::CommandDrop {
             probability: args.drop_commands,
             seed: 7,
         }),
         ..NodeConfig::default()
     };
-    tracing::info!(url = lcm.url(), pacing = ?args.pacing, pose = ?args.pose, "simulating");
-    let stop = AtomicBool::new(false);
+    tracing::info!(url = lcm.url(), ?pacing, ?pose, "simulating");
     let (stats, runtime) = node::run(&mut backend, runtime, &lcm, &node_config, &stop)?;
+    if stats.stopped {
+        tracing::info!("stopped on request, after damping");
+    }
     let sim_s = stats.end_time_us as f64 * 1e-6;
     println!(
         "simulated {sim_s:.3} s in {:.3} s wall ({:.1}x real time): {} states, {} unanswered, {} overruns; mode at the end {:?}; commands accepted {}, rejected {:?}, dropped on purpose {}",

@@ -69,13 +69,17 @@ fn bad_arguments_are_refused_with_a_reason() {
     for (args, needle) in [
         (
             &["--pose", "sitting"][..],
-            "--pose must be lying, standing or on_back",
+            "'--pose <POSE>'\n  [possible values: lying, standing, on_back]",
         ),
         (
             &["--duration", "-1"][..],
-            "--duration must be a positive number",
+            "'--duration <SECONDS>': must be a positive number",
         ),
-        (&["--frobnicate"][..], "unknown argument"),
+        (
+            &["--drop-commands", "1"][..],
+            "'--drop-commands <P>': must be a probability in [0, 1)",
+        ),
+        (&["--frobnicate"][..], "unexpected argument '--frobnicate'"),
         (&["--config", "/nonexistent.toml"][..], "/nonexistent.toml"),
     ] {
         let out = sim().args(args).output().unwrap();
