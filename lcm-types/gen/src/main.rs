@@ -3,60 +3,44 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-const USAGE: &str = "\
-usage: lcm-gen-rs --rust-out DIR FILE.lcm...
-       lcm-gen-rs --fingerprints FILE.lcm...
+use clap::{ArgGroup, Parser};
 
-  --rust-out DIR    write one Rust module per LCM package into DIR, plus DIR/mod.rs
-                    (use with: include!(\"DIR/mod.rs\"), depends on the lcm-codec crate)
-  --json            also implement lcm_codec::json::ToJson (lcm-codec feature `json`)
-  --fingerprints    print `package.type 0x<fingerprint>` for every type, in file order
-  -h, --help        show this help
-";
-
-enum Mode {
-    RustOut(PathBuf),
-    Fingerprints,
+/// Generate Rust from LCM type files, or print their fingerprints.
+#[derive(Debug, Parser)]
+#[command(
+    name = "lcm-gen-rs",
+    override_usage = "lcm-gen-rs --rust-out DIR [--json] FILE.lcm...\n       lcm-gen-rs --fingerprints FILE.lcm...",
+    group(ArgGroup::new("mode").required(true).args(["rust_out", "fingerprints"]))
+)]
+struct Args {
+    /// Write one Rust module per LCM package into DIR, plus DIR/mod.rs (use with:
+    /// include!("DIR/mod.rs"), depends on the lcm-codec crate)
+    #[arg(long, value_name = "DIR")]
+    rust_out: Option<PathBuf>,
+    /// Also implement lcm_codec::json::ToJson (lcm-codec feature `json`)
+    #[arg(long, requires = "rust_out")]
+    json: bool,
+    /// Print `package.type 0x<fingerprint>` for every type, in file order
+    #[arg(long)]
+    fingerprints: bool,
+    /// The LCM type files
+    #[arg(value_name = "FILE.lcm", required = true)]
+    files: Vec<PathBuf>,
 }
 
-fn run() -> Result<(), String> {
-    let mut args = std::env::args().skip(1);
-    let mut mode = None;
-    let mut files = Vec::new();
-    let mut options = lcm_gen_rs::Options::default();
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "-h" | "--help" => {
-                print!("{USAGE}");
-                return Ok(());
-            }
-            "--rust-out" => {
-                let dir = args.next().ok_or("--rust-out needs a directory")?;
-                mode = Some(Mode::RustOut(dir.into()));
-            }
-            "--fingerprints" => mode = Some(Mode::Fingerprints),
-            "--json" => options.json = true,
-            s if s.starts_with('-') => return Err(format!("unknown option `{s}`\n\n{USAGE}")),
-            _ => files.push(PathBuf::from(a)),
-        }
-    }
-    let mode = mode.ok_or(format!(
-        "choose --rust-out DIR or --fingerprints\n\n{USAGE}"
-    ))?;
-    if files.is_empty() {
-        return Err(format!("no .lcm files given\n\n{USAGE}"));
-    }
-    let set = lcm_gen_rs::TypeSet::from_files(&files).map_err(|e| e.to_string())?;
-    match mode {
-        Mode::Fingerprints => {
+fn run(args: Args) -> Result<(), String> {
+    let options = lcm_gen_rs::Options { json: args.json };
+    let set = lcm_gen_rs::TypeSet::from_files(&args.files).map_err(|e| e.to_string())?;
+    match &args.rust_out {
+        None => {
             for s in set.structs() {
                 let name = s.full_name();
                 let fp = set.fingerprint(&name).expect("type is in the set");
                 println!("{name} {fp:#018x}");
             }
         }
-        Mode::RustOut(dir) => {
-            for p in set.write_rust(&dir, &options).map_err(|e| e.to_string())? {
+        Some(dir) => {
+            for p in set.write_rust(dir, &options).map_err(|e| e.to_string())? {
                 eprintln!("wrote {}", p.display());
             }
         }
@@ -65,7 +49,7 @@ fn run() -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    match run() {
+    match run(Args::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("lcm-gen-rs: {e}");

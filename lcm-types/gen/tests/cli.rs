@@ -87,11 +87,11 @@ fn usage_errors_are_reported() {
     assert!(!out.status.success());
     assert!(String::from_utf8(out.stderr)
         .unwrap()
-        .contains("usage: lcm-gen-rs"));
+        .contains("Usage: lcm-gen-rs"));
     let out = cli().arg("--bogus").output().unwrap();
     assert!(String::from_utf8(out.stderr)
         .unwrap()
-        .contains("unknown option `--bogus`"));
+        .contains("unexpected argument '--bogus'"));
     let out = cli()
         .arg("--fingerprints")
         .arg("/nonexistent.lcm")

@@ -2,8 +2,10 @@
 
 #![allow(non_snake_case)]
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use clap::{Parser, Subcommand};
 use locoman_description::Description;
 use locoman_model::{
     center_of_mass, forward_kinematics, frame_jacobian, frame_pose, update, Data, Model,
@@ -11,16 +13,7 @@ use locoman_model::{
 use nalgebra::Matrix6xX;
 use serde_json::{json, Value};
 
-const USAGE: &str = "\
-usage: locoman-model summary URDF
-       locoman-model dynamics URDF --q Q1 … Q25 --v V1 … V24
-
-summary    joints (index, name, type, limits), links and the bodies they belong to,
-           total mass and centre of mass at the neutral configuration
-dynamics   JSON with `mass_matrix` (nv × nv, as a list of rows), `bias` (b + g), `gravity` (g),
-           and for every frame named *_foot or *_gripper its `position` and 6 × nv `jacobian`
-           (as a list of rows); numbers may be separated by spaces or commas
-
+const CONVENTIONS: &str = "\
 Conventions (for cross-checks against Pinocchio or MuJoCo):
   q (nq = 7 + joints): base position p_WB in the world [m]; base orientation quaternion in the
       order (w, x, y, z), rotating base-frame vectors into the world; joint angles [rad] in
@@ -34,18 +27,44 @@ Conventions (for cross-checks against Pinocchio or MuJoCo):
   Jacobians are world-aligned: rows 0..2 give the frame origin's velocity in the world, rows
       3..5 its angular velocity in the world. Gravity is (0, 0, -9.81) m/s².";
 
-fn numbers(
-    args: &mut std::iter::Peekable<std::vec::IntoIter<String>>,
-    n: usize,
-    what: &str,
-) -> Result<Vec<f64>, String> {
+/// Inspect the robot model and print its dynamics for cross-checks.
+#[derive(Debug, Parser)]
+#[command(name = "locoman-model", after_help = CONVENTIONS, arg_required_else_help = true)]
+struct Cli {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Joints (index, name, type, limits), links and the bodies they belong to, total mass and
+    /// centre of mass at the neutral configuration
+    Summary {
+        /// The robot description
+        urdf: PathBuf,
+    },
+    /// JSON with `mass_matrix` (nv × nv, as a list of rows), `bias` (b + g), `gravity` (g), and
+    /// for every frame named *_foot or *_gripper its `position` and 6 × nv `jacobian` (as a list
+    /// of rows)
+    #[command(after_help = CONVENTIONS)]
+    Dynamics {
+        /// The robot description
+        urdf: PathBuf,
+        /// The configuration q, nq numbers (separated by spaces or commas)
+        #[arg(long = "q", value_name = "Q", num_args = 1.., required = true, allow_negative_numbers = true)]
+        q: Vec<String>,
+        /// The velocity v, nv numbers (separated by spaces or commas; default: all zero)
+        #[arg(long = "v", value_name = "V", num_args = 1.., allow_negative_numbers = true)]
+        v: Option<Vec<String>>,
+    },
+}
+
+/// The numbers of `--q` or `--v` (`what`), which may come as separate words or separated by
+/// commas: exactly `n`, all finite.
+fn numbers(words: &[String], n: usize, what: &str) -> Result<Vec<f64>, String> {
     let mut out = Vec::new();
-    while let Some(a) = args.peek() {
-        if a.starts_with("--") {
-            break;
-        }
-        let a = args.next().expect("peeked");
-        for part in a.split(',').filter(|s| !s.trim().is_empty()) {
+    for word in words {
+        for part in word.split(',').filter(|s| !s.trim().is_empty()) {
             out.push(
                 part.trim()
                     .parse::<f64>()
@@ -62,13 +81,13 @@ fn numbers(
     Ok(out)
 }
 
-fn load(path: &str) -> Result<(Description, Model), String> {
-    let desc = Description::from_file(path).map_err(|e| format!("{path}: {e}"))?;
+fn load(path: &Path) -> Result<(Description, Model), String> {
+    let desc = Description::from_file(path).map_err(|e| format!("{}: {e}", path.display()))?;
     let model = Model::new(&desc);
     Ok((desc, model))
 }
 
-fn summary(path: &str) -> Result<(), String> {
+fn summary(path: &Path) -> Result<(), String> {
     let (desc, model) = load(path)?;
     println!(
         "robot {} — {} bodies, {} joints, nq = {}, nv = {}",
@@ -122,21 +141,13 @@ fn rows(m: impl Fn(usize, usize) -> f64, r: usize, c: usize) -> Value {
     )
 }
 
-fn dynamics(
-    path: &str,
-    mut args: std::iter::Peekable<std::vec::IntoIter<String>>,
-) -> Result<(), String> {
+fn dynamics(path: &Path, q: &[String], v: Option<&[String]>) -> Result<(), String> {
     let (_, model) = load(path)?;
-    let (mut q, mut v) = (None, None);
-    while let Some(a) = args.next() {
-        match a.as_str() {
-            "--q" => q = Some(numbers(&mut args, model.nq, "--q")?),
-            "--v" => v = Some(numbers(&mut args, model.nv, "--v")?),
-            other => return Err(format!("unknown argument `{other}`\n\n{USAGE}")),
-        }
-    }
-    let q = q.ok_or("--q is required")?;
-    let v = v.unwrap_or_else(|| vec![0.0; model.nv]);
+    let q = numbers(q, model.nq, "--q")?;
+    let v = match v {
+        Some(v) => numbers(v, model.nv, "--v")?,
+        None => vec![0.0; model.nv],
+    };
     let norm = (q[3] * q[3] + q[4] * q[4] + q[5] * q[5] + q[6] * q[6]).sqrt();
     if (norm - 1.0).abs() > 1e-6 {
         return Err(format!(
@@ -171,35 +182,15 @@ fn dynamics(
     Ok(())
 }
 
-fn run() -> Result<(), String> {
-    let mut args = std::env::args()
-        .skip(1)
-        .collect::<Vec<_>>()
-        .into_iter()
-        .peekable();
-    match args.next().as_deref() {
-        Some("-h" | "--help") => {
-            println!("{USAGE}");
-            Ok(())
-        }
-        Some("summary") => summary(
-            &args
-                .next()
-                .ok_or(format!("summary needs a URDF\n\n{USAGE}"))?,
-        ),
-        Some("dynamics") => {
-            let path = args
-                .next()
-                .ok_or(format!("dynamics needs a URDF\n\n{USAGE}"))?;
-            dynamics(&path, args)
-        }
-        Some(other) => Err(format!("unknown command `{other}`\n\n{USAGE}")),
-        None => Err(USAGE.to_string()),
+fn run(cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Cmd::Summary { urdf } => summary(&urdf),
+        Cmd::Dynamics { urdf, q, v } => dynamics(&urdf, &q, v.as_deref()),
     }
 }
 
 fn main() -> ExitCode {
-    match run() {
+    match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("locoman-model: {e}");
