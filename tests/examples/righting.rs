@@ -19,10 +19,15 @@
 //!   right the trunk in one attempt), then checked from a few starts and gains; the survivors
 //!   are ranked by peak trunk height while tipped, then by peak turn rate. Prints each new
 //!   best as a `[righting]` TOML snippet. Run `check` on the winner before using it.
+//!
+//! Both take minutes: a progress bar on stderr shows how far they are (only on a terminal).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
 use locoman_controller::righting::{self, Keyframe, Progress, Righting, RightingConfig};
 use locoman_controller::ControllerConfig;
 use locoman_description::Description;
@@ -206,12 +211,27 @@ impl Summary {
     }
 }
 
+/// A bar on stderr, hidden when stderr is not a terminal; `unit` names what it counts.
+fn progress_bar(len: usize, unit: &str) -> ProgressBar {
+    let bar = ProgressBar::new(len as u64);
+    bar.set_style(
+        ProgressStyle::with_template(&format!(
+            "[{{elapsed_precise}}] {{bar:40}} {{pos}}/{{len}} {unit}, about {{eta}} left"
+        ))
+        .expect("a valid progress template"),
+    );
+    bar
+}
+
+/// Runs every start on every rig; `bar` (if any) advances by one per run and `verbose` prints
+/// a line per rig.
 fn sweep(
     cfg: &RightingConfig,
     rigs: &mut [Rig],
     frictions: &[f64],
     starts_deg: &[f64],
     verbose: bool,
+    bar: Option<&ProgressBar>,
 ) -> Result<Summary> {
     let mut sum = Summary::default();
     for (rig, friction) in rigs.iter_mut().zip(frictions) {
@@ -222,15 +242,22 @@ fn sweep(
                     format!("kp {} friction {friction} roll {deg}° {name}", rig.kp),
                     &r,
                 );
+                if let Some(bar) = bar {
+                    bar.inc(1);
+                }
             }
         }
         if verbose {
-            eprintln!(
+            let line = format!(
                 "  kp {:>5} friction {friction}: {} runs, {} failed so far",
                 rig.kp,
                 sum.runs,
                 sum.failures.len()
             );
+            match bar {
+                Some(bar) => bar.suspend(|| eprintln!("{line}")),
+                None => eprintln!("{line}"),
+            }
         }
     }
     Ok(sum)
@@ -260,7 +287,9 @@ fn check(cfg: &RightingConfig) -> Result<bool> {
         gains.len(),
         starts.len()
     );
-    let sum = sweep(cfg, &mut rigs, &frictions, &starts, true)?;
+    let bar = progress_bar(gains.len() * starts.len() * 3, "runs");
+    let sum = sweep(cfg, &mut rigs, &frictions, &starts, true, Some(&bar))?;
+    bar.finish_and_clear();
     println!(
         "{} runs, {} failed; at most {} attempts; while tipped: peak trunk height {:.3} m, \
          peak turn rate {:.1} rad/s",
@@ -284,7 +313,9 @@ fn search(base: &RightingConfig, candidates: usize, seed: u64) -> Result<()> {
     let starts = [-180.0, -140.0, -100.0, -60.0, 120.0];
     let mut best: Option<(f64, f64)> = None;
     let folded = start_poses()[0].1;
+    let bar = progress_bar(candidates, "candidates");
     for n in 0..candidates {
+        bar.inc(1);
         let mut leg = || {
             [
                 rng.random_range(-0.85..0.85),
@@ -314,60 +345,87 @@ fn search(base: &RightingConfig, candidates: usize, seed: u64) -> Result<()> {
         if !r.upright {
             continue;
         }
-        let sum = sweep(&cfg, &mut rigs, &frictions, &starts, false)?;
-        eprintln!(
-            "candidate {n}: {} of {} runs failed, peak height {:.3} m, rate {:.1} rad/s",
-            sum.failures.len(),
-            sum.runs,
-            sum.peak_height,
-            sum.peak_rate
-        );
+        let sum = sweep(&cfg, &mut rigs, &frictions, &starts, false, None)?;
+        bar.suspend(|| {
+            eprintln!(
+                "candidate {n}: {} of {} runs failed, peak height {:.3} m, rate {:.1} rad/s",
+                sum.failures.len(),
+                sum.runs,
+                sum.peak_height,
+                sum.peak_rate
+            )
+        });
         let score = (sum.peak_height, sum.peak_rate);
         if sum.failures.is_empty() && best.is_none_or(|b| score < b) {
             best = Some(score);
-            println!(
-                "# candidate {n}: peak height {:.3} m, peak turn rate {:.1} rad/s",
-                score.0, score.1
-            );
-            print_toml(&cfg);
+            bar.suspend(|| {
+                println!(
+                    "# candidate {n}: peak height {:.3} m, peak turn rate {:.1} rad/s",
+                    score.0, score.1
+                );
+                print_toml(&cfg);
+            });
         }
     }
+    bar.finish_and_clear();
     if best.is_none() {
         bail!("no candidate of {candidates} righted the trunk from every start");
     }
     Ok(())
 }
 
-fn main() -> Result<ExitCode> {
-    let mut args = std::env::args().skip(1);
-    let cmd = args.next().unwrap_or_default();
-    let (mut config, mut candidates, mut seed) = (None, 200usize, 1u64);
-    while let Some(a) = args.next() {
-        let mut value = || args.next().with_context(|| format!("{a} needs a value"));
-        match a.as_str() {
-            "--config" => config = Some(value()?),
-            "--candidates" => candidates = value()?.parse().context("--candidates")?,
-            "--seed" => seed = value()?.parse().context("--seed")?,
-            other => bail!("unknown argument {other:?}"),
-        }
-    }
-    let cfg = match &config {
-        Some(path) => ControllerConfig::load(path.as_ref())?.righting,
+/// Checks and re-tunes the self-righting motion in MuJoCo.
+#[derive(Debug, Parser)]
+#[command(name = "righting")]
+struct Args {
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Try the `[righting]` table from every start roll in 10° steps, three joint poses, several
+    /// leg gains and floor frictions; exit status 1 on any failure
+    Check {
+        /// Controller configuration whose `[righting]` table to check (default: the built-in one)
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+    },
+    /// Look for new two-keyframe motions; print each new best as a `[righting]` TOML snippet
+    Search {
+        /// Controller configuration whose `[righting]` settings the candidates start from
+        #[arg(long, value_name = "FILE")]
+        config: Option<PathBuf>,
+        /// Random motions to try
+        #[arg(long, value_name = "N", default_value_t = 200)]
+        candidates: usize,
+        /// Seed of the random motions
+        #[arg(long, value_name = "S", default_value_t = 1)]
+        seed: u64,
+    },
+}
+
+fn righting_config(path: Option<&PathBuf>) -> Result<RightingConfig> {
+    Ok(match path {
+        Some(path) => ControllerConfig::load(path)?.righting,
         None => RightingConfig::default(),
-    };
-    match cmd.as_str() {
-        "check" => Ok(if check(&cfg)? {
+    })
+}
+
+fn main() -> Result<ExitCode> {
+    match Args::parse().command {
+        Cmd::Check { config } => Ok(if check(&righting_config(config.as_ref())?)? {
             ExitCode::SUCCESS
         } else {
             ExitCode::FAILURE
         }),
-        "search" => {
-            search(&cfg, candidates, seed)?;
+        Cmd::Search {
+            config,
+            candidates,
+            seed,
+        } => {
+            search(&righting_config(config.as_ref())?, candidates, seed)?;
             Ok(ExitCode::SUCCESS)
         }
-        _ => bail!(
-            "usage: righting check [--config FILE] | search [--config FILE] [--candidates N] \
-             [--seed S]"
-        ),
     }
 }
