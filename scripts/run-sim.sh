@@ -42,6 +42,11 @@ echo "[run-sim] scenario $scenario ($duration s simulated, ${pacing#--}); output
 
 export RUN_OUT="$out" RUN_PACING="$pacing" RUN_SCENARIO="$scenario" RUN_CONFIG="$config" RUN_DURATION="$duration"
 start=$(date +%s%N)
+# Inside: the logger and the controller in the background, the simulation in the foreground;
+# then the controller (SIGTERM) and the logger (SIGINT) are stopped, in that order so that the
+# log holds the controller's last messages. Each one's exit status is checked. The controller's
+# --progress lines and the simulation's summary come to this terminal (stdout); their logs
+# (stderr) go to controller.log and sim.log.
 scripts/netns.sh bash -c '
   set -euo pipefail
   url="udpm://239.255.76.67:7667?ttl=0"
@@ -53,12 +58,35 @@ scripts/netns.sh bash -c '
     --progress 2> "$RUN_OUT/controller.log" &
   controller=$!
   sleep 0.5
+  sim=0
   target/release/locoman-sim "$RUN_PACING" --duration "$RUN_DURATION" --lcm-url "$url" \
-    2> "$RUN_OUT/sim.log"
-  kill -TERM "$controller" 2>/dev/null || true
-  kill -INT "$logger" 2>/dev/null || true
-  wait "$controller" "$logger" 2>/dev/null || true
+    2> "$RUN_OUT/sim.log" || sim=$?
+  # stop PID SIGNAL: sends the signal (the process may have ended already) and returns its
+  # exit status.
+  stop() {
+    if kill -0 "$1" 2>/dev/null; then kill "-$2" "$1"; fi
+    local rc=0
+    wait "$1" || rc=$?
+    return "$rc"
+  }
+  controller_rc=0; stop "$controller" TERM || controller_rc=$?
+  logger_rc=0; stop "$logger" INT || logger_rc=$?
+  failed=0
+  for p in "locoman-sim:$sim:sim.log" "locoman-controller:$controller_rc:controller.log" "lcm-logger:$logger_rc:"; do
+    IFS=: read -r name rc log <<< "$p"
+    if [ "$rc" -ne 0 ]; then
+      failed=1
+      echo "[run-sim] $name failed (exit status $rc)${log:+; the end of $RUN_OUT/$log:}" >&2
+      [ -z "$log" ] || tail -n 20 "$RUN_OUT/$log" >&2
+    fi
+  done
+  [ "$failed" -eq 0 ]
 '
+# Each log holds the diagnostics of its process, as plain text (no colour codes off a terminal).
+for log in controller.log sim.log; do
+  [ -s "$out/$log" ] || { echo "[run-sim] $out/$log is empty" >&2; exit 1; }
+  if grep -q $'\e' "$out/$log"; then echo "[run-sim] $out/$log holds terminal escape codes" >&2; exit 1; fi
+done
 wall_ms=$(( ($(date +%s%N) - start) / 1000000 ))
 echo "[run-sim] simulated $duration s in $((wall_ms / 1000)).$(printf %03d $((wall_ms % 1000))) s of wall time"
 target/release/locoman-report "$out/run.lcmlog" --out "$out" --title "$(basename "$scenario" .toml)"

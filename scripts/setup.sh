@@ -13,6 +13,19 @@ cd "$root"
 
 say() { printf '[setup] %s\n' "$*"; }
 
+# One set-up at a time: two at once (test.sh and run-sim.sh, say) would create .venv and install
+# into it together and can leave it half made ("No module named pip"). The second waits here,
+# then finds everything in place. flock comes with util-linux, which the apt step below installs
+# where it is missing.
+mkdir -p "$root/.deps"
+if command -v flock >/dev/null 2>&1; then
+  exec 9>"$root/.deps/setup.lock"
+  if ! flock -n 9; then
+    say "waiting for another set-up to finish"
+    flock 9
+  fi
+fi
+
 # --- system packages --------------------------------------------------------------------------
 apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv libegl1 libgl1-mesa-dri fonts-dejavu-core)
 command -v javac >/dev/null 2>&1 || apt_packages+=(default-jdk-headless)
