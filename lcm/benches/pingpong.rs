@@ -119,7 +119,7 @@ rust-python-echo).";
 /// LCM round-trip latency over UDP multicast: Rust against Rust, the official C library and the
 /// official Python module.
 #[derive(Debug, Parser)]
-#[command(name = "pingpong", after_help = CASES_HELP)]
+#[command(name = "pingpong", bin_name = "pingpong", after_help = CASES_HELP)]
 struct Args {
     /// The full measurement (`cargo bench` passes it); without it the run is a --quick one
     #[arg(long)]

@@ -315,7 +315,8 @@ fn search(base: &RightingConfig, candidates: usize, seed: u64) -> Result<()> {
     let folded = start_poses()[0].1;
     let bar = progress_bar(candidates, "candidates");
     for n in 0..candidates {
-        bar.inc(1);
+        // Candidates tried so far (several end early, at a `continue`).
+        bar.set_position(n as u64);
         let mut leg = || {
             [
                 rng.random_range(-0.85..0.85),
