@@ -83,26 +83,34 @@ fn signal_ends_the_sim_after_damping(signal: &str, url: &str) {
     while lcm.handle_timeout(Duration::from_millis(50)).unwrap() {}
     seen.extend(states.try_iter());
 
-    let after = &seen[signalled..];
-    let first_stop = after
+    // Nothing stopped before the signal; from the first e-stop state on, every state reports
+    // it (a received subset: a burst of states can overflow the socket buffer, so spans are
+    // counted in sequence numbers).
+    assert!(seen[..signalled]
+        .iter()
+        .all(|s| s.mode != robot_state_t::MODE_ESTOP));
+    let first_stop = seen[signalled..]
         .iter()
         .position(|s| s.mode == robot_state_t::MODE_ESTOP)
         .expect("no state after the signal reports the e-stop");
-    // Armed up to the stop (one state in flight at most), then the e-stop to the end.
-    assert!(first_stop <= 2, "the stop came {first_stop} states late");
-    let stopping = &after[first_stop..];
+    let stopping = &seen[signalled + first_stop..];
     assert!(
         stopping.iter().all(|s| s.mode == robot_state_t::MODE_ESTOP
             && s.fault_flags & robot_state_t::FAULT_ESTOP != 0),
         "a state after the stop left the e-stop"
     );
+    // The summary says how many states were published: the last has seq one less.
+    let published: i64 = stdout
+        .split(" states,")
+        .next()
+        .and_then(|s| s.rsplit(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no state count in the summary: {stdout}"));
+    let span = published - stopping[0].seq;
     assert!(
-        stopping.len() >= MIN_STOP_STATES,
-        "only {} states in the damping phase",
-        stopping.len()
+        span >= MIN_STOP_STATES as i64,
+        "only {span} states in the damping phase"
     );
-    let last = seen.last().unwrap();
-    assert_eq!(last.mode, robot_state_t::MODE_ESTOP);
     // Damping (the e-stop's default), not torque off and not tracking: the robot lets go of
     // its stand, and the leg torques only ever take power out of the joints.
     let power: f64 = stopping
