@@ -2,7 +2,8 @@
 # Runs a command inside a private network namespace whose loopback carries multicast, so LCM
 # (UDP multicast) traffic of tests never leaves this process tree:
 #   scripts/netns.sh cargo test
-# Inside, LOCOMAN_NETNS=1 is set; tests that need multicast check it (see lcm::netns).
+# Inside, LOCOMAN_NETNS=1 is set; tests that need multicast check it (see the netns module of
+# tests/support, locoman-test-support).
 set -euo pipefail
 if [ "${LOCOMAN_NETNS:-}" = "1" ]; then
   exec "$@"

@@ -19,28 +19,19 @@ use locoman_controller::wbic::{
 };
 use locoman_description::Description;
 use locoman_model::{frame_jacobian, update, Data, Model, TaskFrames};
+use locoman_test_support::stats::Summary;
 use nalgebra::{Matrix3, Matrix6, Matrix6xX, SMatrix, Vector3, Vector6};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
 const STATES: usize = 64;
 
-struct Stats {
-    median: f64,
-    p99: f64,
-}
-
-fn stats(mut ns: Vec<f64>) -> Stats {
-    ns.sort_by(f64::total_cmp);
-    let at = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize];
-    Stats {
-        median: at(0.5),
-        p99: at(0.99),
-    }
+fn stats(ns: &[f64]) -> Summary {
+    Summary::of(ns).expect("at least one call")
 }
 
 /// Times `f` call by call (after a warm-up of a tenth of the calls).
-fn time_calls(calls: usize, mut f: impl FnMut(usize)) -> Stats {
+fn time_calls(calls: usize, mut f: impl FnMut(usize)) -> Summary {
     for i in 0..calls / 10 {
         f(i);
     }
@@ -50,7 +41,7 @@ fn time_calls(calls: usize, mut f: impl FnMut(usize)) -> Stats {
         f(i);
         ns.push(t.elapsed().as_nanos() as f64);
     }
-    stats(ns)
+    stats(&ns)
 }
 
 /// A state near the stand pose.
@@ -135,7 +126,7 @@ fn main() {
         ),
     ];
     let mut rows = Vec::new();
-    let mut report = |name: String, s: &Stats| {
+    let mut report = |name: String, s: &Summary| {
         println!(
             "{name:<52} median {:>8.1} µs   p99 {:>8.1} µs",
             s.median / 1e3,
@@ -207,7 +198,7 @@ fn main() {
             .into_iter()
             .zip(["model", "hierarchy", "QP", "torques"])
         {
-            report(format!("  in the tick: {label}"), &stats(p));
+            report(format!("  in the tick: {label}"), &stats(&p));
         }
         assert!(
             worst_residual < 1e-6,

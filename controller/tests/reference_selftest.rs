@@ -2,6 +2,7 @@
 
 mod reference;
 
+use locoman_test_support::assert_near;
 use nalgebra::{DMatrix, DVector};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -38,23 +39,6 @@ fn max_abs(m: &DMatrix<f64>) -> f64 {
     m.iter().fold(0.0_f64, |acc, x| acc.max(x.abs()))
 }
 
-#[track_caller]
-fn assert_mat_close(a: &DMatrix<f64>, b: &DMatrix<f64>, tol: f64, what: &str) {
-    assert_eq!(a.shape(), b.shape(), "{what}: shape mismatch");
-    let err = max_abs(&(a - b));
-    assert!(err <= tol, "{what}: max abs error {err:e} > {tol:e}");
-}
-
-#[track_caller]
-fn assert_vec_close(a: &DVector<f64>, b: &DVector<f64>, tol: f64, what: &str) {
-    assert_eq!(a.len(), b.len(), "{what}: length mismatch");
-    let err = (a - b).amax();
-    assert!(
-        err <= tol,
-        "{what}: max abs error {err:e} > {tol:e}\n  got {a}\n  want {b}"
-    );
-}
-
 /// Numerical rank: singular values above `tol`.
 fn rank(m: &DMatrix<f64>, tol: f64) -> usize {
     m.clone()
@@ -77,15 +61,15 @@ fn pinv_penrose_conditions_full_rank() {
             let m = random_matrix(&mut rng, rows, cols);
             let p = pinv(&m, RCOND, ATOL);
             assert_eq!(p.shape(), (cols, rows));
-            assert_mat_close(&(&m * &p * &m), &m, 1e-10, "M M† M = M");
-            assert_mat_close(&(&p * &m * &p), &p, 1e-10, "M† M M† = M†");
+            assert_near!(&m * &p * &m, m, 1e-10, "M M† M = M");
+            assert_near!(&p * &m * &p, p, 1e-10, "M† M M† = M†");
             let mp = &m * &p;
-            assert_mat_close(&mp, &mp.transpose(), 1e-10, "M M† symmetric");
+            assert_near!(mp, mp.transpose(), 1e-10, "M M† symmetric");
             let pm = &p * &m;
-            assert_mat_close(&pm, &pm.transpose(), 1e-10, "M† M symmetric");
+            assert_near!(pm, pm.transpose(), 1e-10, "M† M symmetric");
             if rows <= cols {
                 // Full row rank: M M† = I.
-                assert_mat_close(&mp, &DMatrix::identity(rows, rows), 1e-10, "M M† = I");
+                assert_near!(mp, DMatrix::<f64>::identity(rows, rows), 1e-10, "M M† = I");
             }
         }
     }
@@ -107,15 +91,10 @@ fn pinv_cuts_zero_singular_value() {
     );
     // Had the ~1e-16 singular value been inverted, M† would have entries ~1e15.
     assert!(max_abs(&p) < 1e3, "M† blew up: {}", max_abs(&p));
-    assert_mat_close(&(&m * &p * &m), &m, 1e-10, "M M† M = M (rank deficient)");
-    assert_mat_close(&(&p * &m * &p), &p, 1e-10, "M† M M† = M† (rank deficient)");
+    assert_near!(&m * &p * &m, m, 1e-10, "M M† M = M (rank deficient)");
+    assert_near!(&p * &m * &p, p, 1e-10, "M† M M† = M† (rank deficient)");
     let mp = &m * &p;
-    assert_mat_close(
-        &mp,
-        &mp.transpose(),
-        1e-10,
-        "M M† symmetric (rank deficient)",
-    );
+    assert_near!(mp, mp.transpose(), 1e-10, "M M† symmetric (rank deficient)");
 }
 
 #[test]
@@ -124,14 +103,14 @@ fn pinv_thresholds_and_degenerate_shapes() {
     let m = DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, 1e-3, 1e-12]));
     let p = pinv(&m, 1e-10, 1e-9);
     let want = DMatrix::from_diagonal(&DVector::from_vec(vec![0.25, 1e3, 0.0]));
-    assert_mat_close(&p, &want, 1e-9, "threshold on diagonal");
+    assert_near!(p, want, 1e-9, "threshold on diagonal");
     // Relative threshold: rcond = 1e-3 → cut σ ≤ 4e-3, so 1e-3 goes too.
     let p = pinv(&m, 1e-3, 0.0);
     let want = DMatrix::from_diagonal(&DVector::from_vec(vec![0.25, 0.0, 0.0]));
-    assert_mat_close(&p, &want, 1e-12, "relative threshold");
+    assert_near!(p, want, 1e-12, "relative threshold");
     // Absolute threshold dominates: atol = 5 cuts everything.
     let p = pinv(&m, 0.0, 5.0);
-    assert_mat_close(&p, &DMatrix::zeros(3, 3), 0.0, "absolute threshold");
+    assert_near!(p, DMatrix::<f64>::zeros(3, 3), 0.0, "absolute threshold");
 
     // Zero rows → n × 0; all-zero → zero transpose-shaped.
     let empty = DMatrix::<f64>::zeros(0, 5);
@@ -151,7 +130,7 @@ fn pinv_hard_rank_deficient_matrices() {
             let m = DMatrix::<f64>::from_element(l, k, 1.0);
             let p = pinv(&m, RCOND, ATOL);
             let want = DMatrix::<f64>::from_element(k, l, 1.0 / (l * k) as f64);
-            assert_mat_close(&p, &want, 1e-14, &format!("all-ones {l}x{k}"));
+            assert_near!(p, want, 1e-14, "all-ones {l}x{k}");
         }
     }
 
@@ -167,10 +146,15 @@ fn pinv_hard_rank_deficient_matrices() {
             assert_eq!(rank(&p, 0.0), rows);
             let scale = max_abs(&p);
             assert!(scale > 1e5, "the small singular value must be inverted");
-            assert_mat_close(&(&m * &p * &m), &m, 1e-8, "M M† M = M (near parallel)");
+            assert_near!(&m * &p * &m, m, 1e-8, "M M† M = M (near parallel)");
             let pmp = &p * &m * &p;
-            assert_mat_close(&pmp, &p, 1e-8 * scale, "M† M M† = M† (near parallel)");
-            assert_mat_close(&(&m * &p), &DMatrix::identity(rows, rows), 1e-7, "M M† = I");
+            assert_near!(pmp, p, 1e-8 * scale, "M† M M† = M† (near parallel)");
+            assert_near!(
+                &m * &p,
+                DMatrix::<f64>::identity(rows, rows),
+                1e-7,
+                "M M† = I"
+            );
         } else {
             // Two equal rows: rank rows − 1.
             let r = m.row(0).clone_owned();
@@ -181,10 +165,10 @@ fn pinv_hard_rank_deficient_matrices() {
                 rows - 1,
                 "rank of M† ({rows} rows, 2 equal)"
             );
-            assert_mat_close(&(&m * &p * &m), &m, 1e-10, "M M† M = M (equal rows)");
-            assert_mat_close(&(&p * &m * &p), &p, 1e-10, "M† M M† = M† (equal rows)");
+            assert_near!(&m * &p * &m, m, 1e-10, "M M† M = M (equal rows)");
+            assert_near!(&p * &m * &p, p, 1e-10, "M† M M† = M† (equal rows)");
             let mp = &m * &p;
-            assert_mat_close(&mp, &mp.transpose(), 1e-10, "M M† symmetric (equal rows)");
+            assert_near!(mp, mp.transpose(), 1e-10, "M M† symmetric (equal rows)");
         }
     }
 }
@@ -203,24 +187,29 @@ fn dyn_pinv_right_inverse_and_dynamic_consistency() {
             let m = random_matrix(&mut rng, rows, n);
             let d = dyn_pinv(&m, &a, RCOND, ATOL);
             assert_eq!(d.shape(), (n, rows));
-            assert_mat_close(&(&m * &d), &DMatrix::identity(rows, rows), 1e-9, "M M‡ = I");
+            assert_near!(
+                &m * &d,
+                DMatrix::<f64>::identity(rows, rows),
+                1e-9,
+                "M M‡ = I"
+            );
             let proj = DMatrix::identity(n, n) - &d * &m;
             let consistency = d.transpose() * &a * &proj;
-            assert_mat_close(
-                &consistency,
-                &DMatrix::zeros(rows, n),
+            assert_near!(
+                consistency,
+                DMatrix::<f64>::zeros(rows, n),
                 1e-9,
-                "(M‡)ᵀ A (I − M‡M)",
+                "(M‡)ᵀ A (I − M‡M)"
             );
 
             // Cross-check against the literal form A⁻¹ Mᵀ (M A⁻¹ Mᵀ)⁺ with squared thresholds
             // (fine here: M is well conditioned).
             let alt = literal_dyn_pinv(&m, &a, RCOND, ATOL);
-            assert_mat_close(&d, &alt, 1e-9, "literal form");
+            assert_near!(d, alt, 1e-9, "literal form");
 
             // With A = I the dynamically consistent inverse is the ordinary one.
             let d_identity = dyn_pinv(&m, &DMatrix::identity(n, n), RCOND, ATOL);
-            assert_mat_close(&d_identity, &pinv(&m, RCOND, ATOL), 1e-9, "A = I");
+            assert_near!(d_identity, pinv(&m, RCOND, ATOL), 1e-9, "A = I");
         }
     }
 }
@@ -236,13 +225,13 @@ fn dyn_pinv_rank_deficient_stays_consistent() {
     let d = dyn_pinv(&m, &a, RCOND, ATOL);
     assert!(max_abs(&d) < 1e3, "M‡ blew up: {}", max_abs(&d));
     assert_eq!(rank(&d, 1e-8), 3);
-    assert_mat_close(&(&m * &d * &m), &m, 1e-9, "M M‡ M = M");
+    assert_near!(&m * &d * &m, m, 1e-9, "M M‡ M = M");
     let proj = DMatrix::identity(n, n) - &d * &m;
-    assert_mat_close(
-        &(d.transpose() * &a * &proj),
-        &DMatrix::zeros(4, n),
+    assert_near!(
+        d.transpose() * &a * &proj,
+        DMatrix::<f64>::zeros(4, n),
         1e-9,
-        "consistency",
+        "consistency"
     );
 }
 
@@ -254,10 +243,10 @@ fn dyn_pinv_hand_computed() {
     let m = DMatrix::from_row_slice(1, 3, &[1.0, 1.0, 0.0]);
     let d = dyn_pinv(&m, &a, RCOND, ATOL);
     let want = DMatrix::from_column_slice(3, 1, &[0.8, 0.2, 0.0]);
-    assert_mat_close(&d, &want, 1e-14, "hand-computed M‡");
+    assert_near!(d, want, 1e-14, "hand-computed M‡");
     // Ordinary pinv of the same M: [1/2, 1/2, 0]ᵀ.
     let want = DMatrix::from_column_slice(3, 1, &[0.5, 0.5, 0.0]);
-    assert_mat_close(&pinv(&m, RCOND, ATOL), &want, 1e-14, "hand-computed M†");
+    assert_near!(pinv(&m, RCOND, ATOL), want, 1e-14, "hand-computed M†");
     assert_eq!(
         dyn_pinv(&DMatrix::zeros(0, 3), &a, RCOND, ATOL).shape(),
         (3, 0)
@@ -281,13 +270,8 @@ fn dyn_pinv_thresholds_are_squared() {
         let d = dyn_pinv(&m, &a, rcond, atol);
         let want = diag2(1.0, if kept { 1.0 / s } else { 0.0 });
         let tol = 1e-9 * max_abs(&want);
-        assert_mat_close(&d, &want, tol, &format!("dyn_pinv s = {s:e}"));
-        assert_mat_close(
-            &pinv(&m, rcond, atol),
-            &want,
-            tol,
-            &format!("pinv s = {s:e}"),
-        );
+        assert_near!(d, want, tol, "dyn_pinv s = {s:e}");
+        assert_near!(pinv(&m, rcond, atol), want, tol, "pinv s = {s:e}");
     }
 
     // Non-trivial A, two nearly parallel rows: a small second singular value s of M L⁻ᵀ.
@@ -309,11 +293,11 @@ fn dyn_pinv_thresholds_are_squared() {
             let what = format!("scale {scale:e} rcond {rcond:e} atol {atol:e}");
             // M‡ M M‡ = M‡ holds with or without truncation.
             let dmd = &d * &m * &d;
-            assert_mat_close(&dmd, &d, 1e-9 * max_abs(&d).max(1.0), &what);
+            assert_near!(dmd, d, 1e-9 * max_abs(&d).max(1.0), "{what}");
             if scale >= 1e-6 {
                 let alt = literal_dyn_pinv(&m, &a, rcond, atol);
                 let tol = (1e-13 * kappa_sq).max(1e-12) * max_abs(&alt).max(1.0);
-                assert_mat_close(&d, &alt, tol, &what);
+                assert_near!(d, alt, tol, "{what}");
             } else {
                 // s ≈ 1e-10 is below every threshold used: cut.
                 assert_eq!(rank(&d, 1e-8), 1, "{what}");
@@ -355,29 +339,34 @@ fn random_hierarchy_constraints_tasks_and_projectors() {
         assert_eq!(r.null_dyn.len(), tasks.len() + 1);
 
         // Contact constraint.
-        assert_vec_close(&(&jc * &r.qdd), &(-&jc_dot_v), 1e-9, "J_c q̄̈ = −J̇_c q̇");
-        assert_vec_close(&(&jc * &r.delta_q), &DVector::zeros(6), 1e-9, "J_c Δq = 0");
-        assert_vec_close(&(&jc * &r.qd), &DVector::zeros(6), 1e-9, "J_c q̄̇ = 0");
+        assert_near!(&jc * &r.qdd, -&jc_dot_v, 1e-9, "J_c q̄̈ = −J̇_c q̇");
+        assert_near!(
+            &jc * &r.delta_q,
+            DVector::<f64>::zeros(6),
+            1e-9,
+            "J_c Δq = 0"
+        );
+        assert_near!(&jc * &r.qd, DVector::<f64>::zeros(6), 1e-9, "J_c q̄̇ = 0");
 
         // Task 1 met exactly.
         let t1 = &tasks[0];
-        assert_vec_close(
-            &(&t1.jacobian * &r.qdd + &t1.jdot_v),
-            &t1.acc_cmd,
+        assert_near!(
+            &t1.jacobian * &r.qdd + &t1.jdot_v,
+            t1.acc_cmd,
             1e-9,
-            "J_1 q̄̈ + J̇_1 q̇ = ẍ_cmd,1",
+            "J_1 q̄̈ + J̇_1 q̇ = ẍ_cmd,1"
         );
-        assert_vec_close(&(&t1.jacobian * &r.delta_q), &t1.pos_err, 1e-9, "J_1 Δq");
-        assert_vec_close(&(&t1.jacobian * &r.qd), &t1.vel_des, 1e-9, "J_1 q̄̇");
+        assert_near!(&t1.jacobian * &r.delta_q, t1.pos_err, 1e-9, "J_1 Δq");
+        assert_near!(&t1.jacobian * &r.qd, t1.vel_des, 1e-9, "J_1 q̄̇");
 
         // 6 + 3·3 = 15 ≤ 24 rows: generically every task is feasible and therefore met too.
         for (i, t) in tasks.iter().enumerate() {
             let what = format!("task {} acc", i + 1);
-            assert_vec_close(&(&t.jacobian * &r.qdd + &t.jdot_v), &t.acc_cmd, 1e-8, &what);
+            assert_near!(&t.jacobian * &r.qdd + &t.jdot_v, t.acc_cmd, 1e-8, "{what}");
             let what = format!("task {} pos", i + 1);
-            assert_vec_close(&(&t.jacobian * &r.delta_q), &t.pos_err, 1e-8, &what);
+            assert_near!(&t.jacobian * &r.delta_q, t.pos_err, 1e-8, "{what}");
             let what = format!("task {} vel", i + 1);
-            assert_vec_close(&(&t.jacobian * &r.qd), &t.vel_des, 1e-8, &what);
+            assert_near!(&t.jacobian * &r.qd, t.vel_des, 1e-8, "{what}");
         }
 
         // Projectors: idempotent, kinematic ones symmetric, annihilate every task so far.
@@ -388,19 +377,19 @@ fn random_hierarchy_constraints_tasks_and_projectors() {
         for i in 0..=tasks.len() {
             let nk = &r.null_kin[i];
             let nd = &r.null_dyn[i];
-            assert_mat_close(&(nk * nk), nk, 1e-9, &format!("N_{i} idempotent"));
-            assert_mat_close(nk, &nk.transpose(), 1e-9, &format!("N_{i} symmetric"));
-            assert_mat_close(&(nd * nd), nd, 1e-9, &format!("N_{i}^dyn idempotent"));
+            assert_near!(nk * nk, nk, 1e-9, "N_{i} idempotent");
+            assert_near!(nk, nk.transpose(), 1e-9, "N_{i} symmetric");
+            assert_near!(nd * nd, nd, 1e-9, "N_{i}^dyn idempotent");
             // Dynamically consistent projector: N^dyn A⁻¹ is symmetric.
             let nda = nd * &a_inv;
-            assert_mat_close(&nda, &nda.transpose(), 1e-9, &format!("N_{i}^dyn A⁻¹ sym"));
+            assert_near!(nda, nda.transpose(), 1e-9, "N_{i}^dyn A⁻¹ sym");
             // Rank: n minus the rows eliminated so far (contact 6, then 3 per task).
             assert_eq!(rank(nk, 1e-6), n - 6 - 3 * i, "rank N_{i}");
             assert_eq!(rank(nd, 1e-6), n - 6 - 3 * i, "rank N_{i}^dyn");
             for (k, jk) in jacobians.iter().enumerate().take(i + 1) {
                 let zero = DMatrix::zeros(jk.nrows(), n);
-                assert_mat_close(&(*jk * nk), &zero, 1e-9, &format!("J_{k} N_{i} = 0"));
-                assert_mat_close(&(*jk * nd), &zero, 1e-9, &format!("J_{k} N_{i}^dyn = 0"));
+                assert_near!(*jk * nk, zero, 1e-9, "J_{k} N_{i} = 0");
+                assert_near!(*jk * nd, zero, 1e-9, "J_{k} N_{i}^dyn = 0");
             }
         }
     }
@@ -416,8 +405,8 @@ fn no_contact_initial_items() {
 
     let r = hierarchy(&a, &jc, &jc_dot_v, &[], RCOND, ATOL);
     let identity = DMatrix::identity(n, n);
-    assert_mat_close(&r.null_kin[0], &identity, 0.0, "N_0 = I");
-    assert_mat_close(&r.null_dyn[0], &identity, 0.0, "N_0^dyn = I");
+    assert_near!(r.null_kin[0], identity, 0.0, "N_0 = I");
+    assert_near!(r.null_dyn[0], identity, 0.0, "N_0^dyn = I");
     assert_eq!(r.qdd, DVector::zeros(n));
     assert_eq!(r.qd, DVector::zeros(n));
     assert_eq!(r.delta_q, DVector::zeros(n));
@@ -427,9 +416,9 @@ fn no_contact_initial_items() {
     let t = random_task(&mut rng, 4, n);
     let r = hierarchy(&a, &jc, &jc_dot_v, std::slice::from_ref(&t), RCOND, ATOL);
     let want = dyn_pinv(&t.jacobian, &a, RCOND, ATOL) * (&t.acc_cmd - &t.jdot_v);
-    assert_vec_close(&r.qdd, &want, 1e-12, "single task q̄̈");
+    assert_near!(r.qdd, want, 1e-12, "single task q̄̈");
     let want = pinv(&t.jacobian, RCOND, ATOL) * &t.pos_err;
-    assert_vec_close(&r.delta_q, &want, 1e-12, "single task Δq");
+    assert_near!(r.delta_q, want, 1e-12, "single task Δq");
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -453,37 +442,27 @@ fn lower_priority_duplicate_task_has_no_effect() {
         let only1 = hierarchy(&a, &jc, &jc_dot_v, std::slice::from_ref(&t1), RCOND, ATOL);
         let both = hierarchy(&a, &jc, &jc_dot_v, &[t1.clone(), t2.clone()], RCOND, ATOL);
 
-        assert_vec_close(
-            &(&t1.jacobian * &both.qdd + &t1.jdot_v),
-            &t1.acc_cmd,
+        assert_near!(
+            &t1.jacobian * &both.qdd + &t1.jdot_v,
+            t1.acc_cmd,
             1e-9,
-            "task 1 met",
+            "task 1 met"
         );
-        assert_vec_close(
-            &(&t1.jacobian * &both.delta_q),
-            &t1.pos_err,
-            1e-9,
-            "task 1 pos",
-        );
-        assert_vec_close(&(&t1.jacobian * &both.qd), &t1.vel_des, 1e-9, "task 1 vel");
+        assert_near!(&t1.jacobian * &both.delta_q, t1.pos_err, 1e-9, "task 1 pos");
+        assert_near!(&t1.jacobian * &both.qd, t1.vel_des, 1e-9, "task 1 vel");
         // Task 2 is not met (it conflicts) ...
         let t2_err = (&t2.jacobian * &both.qdd + &t2.jdot_v - &t2.acc_cmd).amax();
         assert!(t2_err > 1e-3, "task 2 cannot be met, error {t2_err:e}");
         // ... and contributes nothing.
-        assert_vec_close(&both.qdd, &only1.qdd, 1e-9, "q̄̈ unchanged by task 2");
-        assert_vec_close(
-            &both.delta_q,
-            &only1.delta_q,
+        assert_near!(both.qdd, only1.qdd, 1e-9, "q̄̈ unchanged by task 2");
+        assert_near!(both.delta_q, only1.delta_q, 1e-9, "Δq unchanged by task 2");
+        assert_near!(both.qd, only1.qd, 1e-9, "q̄̇ unchanged by task 2");
+        assert_near!(both.null_kin[2], only1.null_kin[1], 1e-9, "N_2 = N_1");
+        assert_near!(
+            both.null_dyn[2],
+            only1.null_dyn[1],
             1e-9,
-            "Δq unchanged by task 2",
-        );
-        assert_vec_close(&both.qd, &only1.qd, 1e-9, "q̄̇ unchanged by task 2");
-        assert_mat_close(&both.null_kin[2], &only1.null_kin[1], 1e-9, "N_2 = N_1");
-        assert_mat_close(
-            &both.null_dyn[2],
-            &only1.null_dyn[1],
-            1e-9,
-            "N_2^dyn = N_1^dyn",
+            "N_2^dyn = N_1^dyn"
         );
     }
 }
@@ -500,9 +479,9 @@ fn lower_priority_task_cannot_break_contact() {
     t.jacobian = jc.rows(1, 2).clone_owned();
     let r = hierarchy(&a, &jc, &jc_dot_v, &[t], RCOND, ATOL);
     let r0 = hierarchy(&a, &jc, &jc_dot_v, &[], RCOND, ATOL);
-    assert_vec_close(&r.qdd, &r0.qdd, 1e-9, "q̄̈ unchanged");
-    assert_vec_close(&r.delta_q, &DVector::zeros(n), 1e-9, "Δq = 0");
-    assert_vec_close(&(&jc * &r.qdd), &(-&jc_dot_v), 1e-9, "contact kept");
+    assert_near!(r.qdd, r0.qdd, 1e-9, "q̄̈ unchanged");
+    assert_near!(r.delta_q, DVector::<f64>::zeros(n), 1e-9, "Δq = 0");
+    assert_near!(&jc * &r.qdd, -&jc_dot_v, 1e-9, "contact kept");
 }
 
 #[test]
@@ -520,18 +499,13 @@ fn partially_conflicting_task_keeps_its_feasible_row() {
         t2.jacobian.set_row(0, &t1.jacobian.row(0));
         let r = hierarchy(&a, &jc, &jc_dot_v, &[t1.clone(), t2.clone()], RCOND, ATOL);
 
-        assert_vec_close(
-            &(&t1.jacobian * &r.qdd + &t1.jdot_v),
-            &t1.acc_cmd,
+        assert_near!(
+            &t1.jacobian * &r.qdd + &t1.jdot_v,
+            t1.acc_cmd,
             1e-9,
-            "task 1",
+            "task 1"
         );
-        assert_vec_close(
-            &(&t1.jacobian * &r.delta_q),
-            &t1.pos_err,
-            1e-9,
-            "task 1 pos",
-        );
+        assert_near!(&t1.jacobian * &r.delta_q, t1.pos_err, 1e-9, "task 1 pos");
         let row = t2.jacobian.row(1);
         let acc = (row * &r.qdd)[0] + t2.jdot_v[1];
         assert!(
@@ -601,9 +575,9 @@ fn toy_three_dof_hand_computed() {
     let t3 = toy_task([1.0, 1.0, 1.0], 0.0, 2.0, 0.0, 1.0);
 
     let check = |r: &RefResult, dq: DVector<f64>, qd: DVector<f64>, qdd: DVector<f64>| {
-        assert_vec_close(&r.delta_q, &dq, 1e-14, "Δq");
-        assert_vec_close(&r.qd, &qd, 1e-14, "q̄̇");
-        assert_vec_close(&r.qdd, &qdd, 1e-14, "q̄̈");
+        assert_near!(r.delta_q, dq, 1e-14, "Δq");
+        assert_near!(r.qd, qd, 1e-14, "q̄̇");
+        assert_near!(r.qdd, qdd, 1e-14, "q̄̈");
     };
     let expected_null = [
         diag3(1.0, 1.0, 1.0),
@@ -638,8 +612,8 @@ fn toy_three_dof_hand_computed() {
     assert_eq!(r3.null_kin.len(), 4);
     assert_eq!(r3.null_dyn.len(), 4);
     for (i, want) in expected_null.iter().enumerate() {
-        assert_mat_close(&r3.null_kin[i], want, 1e-14, &format!("N_{i}"));
-        assert_mat_close(&r3.null_dyn[i], want, 1e-14, &format!("N_{i}^dyn"));
+        assert_near!(r3.null_kin[i], want, 1e-14, "N_{i}");
+        assert_near!(r3.null_dyn[i], want, 1e-14, "N_{i}^dyn");
     }
 }
 
@@ -663,11 +637,11 @@ fn toy_three_dof_weighted_with_contact_hand_computed() {
     let t = toy_task([1.0, 1.0, 0.0], 0.0, 1.0, 2.0, 5.0);
     let r = hierarchy(&a, &jc, &jc_dot_v, &[t], RCOND, ATOL);
 
-    assert_vec_close(&r.delta_q, &vec3(0.5, 0.5, 0.0), 1e-14, "Δq");
-    assert_vec_close(&r.qd, &vec3(1.0, 1.0, 0.0), 1e-14, "q̄̇");
-    assert_vec_close(&r.qdd, &vec3(4.0, 1.0, -2.0), 1e-14, "q̄̈");
-    assert_mat_close(&r.null_kin[0], &diag3(1.0, 1.0, 0.0), 1e-14, "N_0");
-    assert_mat_close(&r.null_dyn[0], &diag3(1.0, 1.0, 0.0), 1e-14, "N_0^dyn");
+    assert_near!(r.delta_q, vec3(0.5, 0.5, 0.0), 1e-14, "Δq");
+    assert_near!(r.qd, vec3(1.0, 1.0, 0.0), 1e-14, "q̄̇");
+    assert_near!(r.qdd, vec3(4.0, 1.0, -2.0), 1e-14, "q̄̈");
+    assert_near!(r.null_kin[0], diag3(1.0, 1.0, 0.0), 1e-14, "N_0");
+    assert_near!(r.null_dyn[0], diag3(1.0, 1.0, 0.0), 1e-14, "N_0^dyn");
     #[rustfmt::skip]
     let n1 = DMatrix::from_row_slice(3, 3, &[
          0.5, -0.5, 0.0,
@@ -680,6 +654,6 @@ fn toy_three_dof_weighted_with_contact_hand_computed() {
         -0.2,  0.8, 0.0,
          0.0,  0.0, 0.0,
     ]);
-    assert_mat_close(&r.null_kin[1], &n1, 1e-14, "N_1");
-    assert_mat_close(&r.null_dyn[1], &n1_dyn, 1e-14, "N_1^dyn");
+    assert_near!(r.null_kin[1], n1, 1e-14, "N_1");
+    assert_near!(r.null_dyn[1], n1_dyn, 1e-14, "N_1^dyn");
 }

@@ -1,8 +1,8 @@
 //! Runs the built `locoman-teleop`: scenario replay against a robot clock published here, the
 //! keyboard mode driven through a pseudo-terminal, the gamepad mode fed recorded evdev events
-//! through a FIFO, and the command line. The LCM tests run in
-//! private network namespaces (`lcm::netns`) on their own port, so they never touch a real
-//! network or a running stack.
+//! through a FIFO, and the command line. The LCM tests run in private network namespaces
+//! (`locoman_test_support::in_netns!`) on their own port, so they never touch a real network
+//! or a running stack.
 
 use std::fs::File;
 use std::io::{Read, Write};
@@ -104,9 +104,7 @@ mode = "passive"
 
 #[test]
 fn scenario_commands_go_out_at_their_robot_times() {
-    if !lcm::netns::enter_or_reexec("scenario_commands_go_out_at_their_robot_times") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("teleop-scenario-{}.toml", std::process::id()));
     std::fs::write(&path, SCENARIO).unwrap();
@@ -237,9 +235,7 @@ fn scenario_commands_go_out_at_their_robot_times() {
 
 #[test]
 fn interrupted_scenario_sends_zero_velocity_and_fails() {
-    if !lcm::netns::enter_or_reexec("interrupted_scenario_sends_zero_velocity_and_fails") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("teleop-interrupted-{}.toml", std::process::id()));
     std::fs::write(
@@ -495,10 +491,7 @@ impl Keyboard {
 
 #[test]
 fn keyboard_keys_become_commands_and_quit_restores_the_terminal() {
-    if !lcm::netns::enter_or_reexec("keyboard_keys_become_commands_and_quit_restores_the_terminal")
-    {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let mut kb = Keyboard::start(URL_KEYS);
     let first = kb.wait_for("anything", |_| true);
     assert_eq!(
@@ -545,9 +538,7 @@ fn keyboard_keys_become_commands_and_quit_restores_the_terminal() {
 
 #[test]
 fn sigterm_sends_zero_velocity_and_restores_the_terminal() {
-    if !lcm::netns::enter_or_reexec("sigterm_sends_zero_velocity_and_restores_the_terminal") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let mut kb = Keyboard::start(URL_SIGTERM);
     kb.type_keys(b"wwe");
     kb.wait_for("a velocity", |m| m.velocity == [0.1, 0.0, -0.1]);
@@ -566,9 +557,7 @@ fn sigterm_sends_zero_velocity_and_restores_the_terminal() {
 
 #[test]
 fn ctrl_c_and_esc_quit_like_x() {
-    if !lcm::netns::enter_or_reexec("ctrl_c_and_esc_quit_like_x") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     for key in [&b"\x03"[..], b"\x1b"] {
         let mut kb = Keyboard::start(URL_QUIT_KEYS);
         kb.type_keys(b"w");
@@ -601,9 +590,7 @@ fn frame(events: &[(u16, u16, i32)]) -> Vec<u8> {
 
 #[test]
 fn gamepad_events_become_commands_and_closing_the_device_stops() {
-    if !lcm::netns::enter_or_reexec("gamepad_events_become_commands_and_closing_the_device_stops") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let fifo = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
         .join(format!("teleop-gamepad-{}.fifo", std::process::id()));
     let _ = std::fs::remove_file(&fifo);

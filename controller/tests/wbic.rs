@@ -6,6 +6,7 @@
 use locoman_controller::wbic::*;
 use locoman_description::Description;
 use locoman_model::{frame_jacobian, frame_jdot_v, frame_pose, rnea, Data, Model};
+use locoman_test_support::assert_near;
 use nalgebra::{DVector, Matrix3, Matrix6xX, Rotation3, SMatrix, UnitQuaternion, Vector3};
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
@@ -561,7 +562,7 @@ fn orientation_error_is_the_world_rotation_vector_from_actual_to_desired() {
     let turn = Rotation3::from_scaled_axis(Vector3::new(0.05, 0.02, -0.04));
     let desired = turn * actual;
     let e = orientation_error(desired.matrix(), actual.matrix());
-    assert!((e - turn.scaled_axis()).amax() < 1e-12, "{e}");
+    assert_near!(e, turn.scaled_axis(), 1e-12);
     let _ = frame_pose; // (frame poses are checked through the tasks above)
 }
 
@@ -614,7 +615,7 @@ fn orientation_error_is_finite_and_zero_when_on_target() {
             rng.random_range(-3.1..3.1),
         );
         let e = orientation_error(r.matrix(), r.matrix());
-        assert!(e.iter().all(|x| x.is_finite()) && e.amax() < 1e-12, "{e}");
+        assert_near!(e, Vector3::zeros(), 1e-12);
     }
     // Near a half turn the error keeps its size.
     let half = Rotation3::from_scaled_axis(Vector3::new(0.0, 0.0, std::f64::consts::PI - 1e-9));
@@ -623,9 +624,11 @@ fn orientation_error_is_finite_and_zero_when_on_target() {
     for angle in [1e-8, 0.3, 2.0, 3.0, 3.1] {
         let r = Rotation3::from_scaled_axis(Vector3::new(0.6, -0.8, 0.0) * angle);
         let e = rotation_log(r.matrix());
-        assert!(
-            (e - Vector3::new(0.6, -0.8, 0.0) * angle).amax() < 1e-9,
-            "{angle}: {e}"
+        assert_near!(
+            e,
+            Vector3::new(0.6, -0.8, 0.0) * angle,
+            1e-9,
+            "angle {angle}"
         );
     }
 }

@@ -47,16 +47,15 @@
 //! message on `STOP`, after 10 s without messages, and (`PR_SET_PDEATHSIG`) when the bench dies;
 //! the bench kills any child still running when a case ends or fails.
 //!
-//! Statistics: min, median, p99 (linear interpolation between closest ranks), mean and max of
+//! Statistics (`locoman_test_support::stats`): min, median, p99 (nearest rank), mean and max of
 //! the measured round trips, in microseconds; lost round trips are counted, not sampled. Results go to a table on stdout and to
 //! `<workspace>/target/bench/pingpong.json` (`pingpong-quick.json` for `--quick`).
 //!
 //! Multicast only runs inside a private network namespace: unless `LOCOMAN_NETNS=1`, the bench
-//! re-executes itself through `scripts/netns.sh`. Without `--bench` (e.g. `cargo test
-//! --benches`) it runs as with `--quick`.
+//! re-executes itself in one (`locoman_test_support::netns`). Without `--bench` (e.g. `cargo
+//! test --benches`) it runs as with `--quick`.
 
 use std::error::Error;
-use std::fmt::Write as _;
 use std::io::{self, Read};
 use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
@@ -67,8 +66,11 @@ use std::thread;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use lcm::Lcm;
+use locoman_test_support::netns;
+use locoman_test_support::stats::Summary;
 use locoman_types::locoman::{joint_command_t, robot_state_t};
 use locoman_types::Message;
+use serde_json::{json, Value};
 
 const URL: &str = "udpm://239.255.76.67:7667?ttl=0";
 const PING: &str = "PING";
@@ -788,41 +790,9 @@ fn run_case(case: &Case, cfg: &Config, peers: &Peers) -> Result<Measurement> {
 // Statistics and output
 // ------------------------------------------------------------------------------------------
 
-#[derive(Debug, Clone, Copy)]
-struct Stats {
-    n: usize,
-    min: f64,
-    median: f64,
-    p99: f64,
-    mean: f64,
-    max: f64,
-}
-
-/// Linear interpolation between closest ranks (numpy's default), on sorted data.
-fn percentile(sorted: &[u64], p: f64) -> f64 {
-    let rank = p * (sorted.len() - 1) as f64;
-    let lo = rank.floor() as usize;
-    let hi = (lo + 1).min(sorted.len() - 1);
-    let f = rank - lo as f64;
-    sorted[lo] as f64 + f * (sorted[hi] as f64 - sorted[lo] as f64)
-}
-
-/// In microseconds.
-fn stats(samples_ns: &[u64]) -> Option<Stats> {
-    if samples_ns.is_empty() {
-        return None;
-    }
-    let mut s = samples_ns.to_vec();
-    s.sort_unstable();
-    let us = |ns: f64| ns / 1e3;
-    Some(Stats {
-        n: s.len(),
-        min: us(s[0] as f64),
-        median: us(percentile(&s, 0.5)),
-        p99: us(percentile(&s, 0.99)),
-        mean: us(s.iter().map(|&x| x as f64).sum::<f64>() / s.len() as f64),
-        max: us(s[s.len() - 1] as f64),
-    })
+/// In microseconds; `None` without samples.
+fn stats(samples_ns: &[u64]) -> Option<Summary> {
+    Some(Summary::of_values(samples_ns.iter().map(|&ns| ns as f64))?.scaled(1e-3))
 }
 
 /// One case over all rounds.
@@ -883,37 +853,6 @@ fn print_row(r: &CaseResult) {
     }
 }
 
-fn json_str(s: &str) -> String {
-    let mut out = String::with_capacity(s.len() + 2);
-    out.push('"');
-    for c in s.chars() {
-        match c {
-            '"' => out.push_str("\\\""),
-            '\\' => out.push_str("\\\\"),
-            '\n' => out.push_str("\\n"),
-            c if (c as u32) < 0x20 => {
-                let _ = write!(out, "\\u{:04x}", c as u32);
-            }
-            c => out.push(c),
-        }
-    }
-    out.push('"');
-    out
-}
-
-fn json_f(x: f64) -> String {
-    if x.is_finite() {
-        format!("{x:.3}")
-    } else {
-        "null".to_owned()
-    }
-}
-
-fn json_list<T>(items: &[T], f: impl Fn(&T) -> String) -> String {
-    let parts: Vec<String> = items.iter().map(f).collect();
-    format!("[{}]", parts.join(", "))
-}
-
 fn write_json(
     path: &Path,
     cfg: &Config,
@@ -922,117 +861,85 @@ fn write_json(
     steal_percent: Option<f64>,
     results: &[CaseResult],
 ) -> Result<()> {
-    let mut j = String::from("{\n");
     let unix = SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map(|d| d.as_secs())
         .unwrap_or(0);
     let kernel = std::fs::read_to_string("/proc/sys/kernel/osrelease").unwrap_or_default();
     let cpus = thread::available_parallelism().map_or(0, |n| n.get());
-    let opt = |r: std::result::Result<&str, &String>| match r {
-        Ok(s) => json_str(s),
-        Err(_) => "null".to_owned(),
-    };
-    let _ = writeln!(j, "  \"bench\": \"pingpong\",");
-    let _ = writeln!(j, "  \"unix_time\": {unix},");
-    let _ = writeln!(j, "  \"quick\": {},", cfg.quick);
-    let _ = writeln!(j, "  \"url\": {},", json_str(URL));
-    let _ = writeln!(
-        j,
-        "  \"lcm_version\": {},",
-        json_str(lcm::build_info::VERSION)
-    );
-    let _ = writeln!(
-        j,
-        "  \"lcm_lib_dir\": {},",
-        json_str(lcm::build_info::LIB_DIR)
-    );
-    let _ = writeln!(
-        j,
-        "  \"cc\": {},",
-        opt(peers.c.as_ref().map(|c| c.cc.as_str()))
-    );
-    let _ = writeln!(
-        j,
-        "  \"python\": {},",
-        opt(peers.python.as_ref().map(|p| p.1.as_str()))
-    );
-    let _ = writeln!(j, "  \"kernel\": {},", json_str(kernel.trim()));
-    let _ = writeln!(j, "  \"cpus\": {cpus},");
-    let _ = writeln!(
-        j,
-        "  \"cpu_steal_percent\": {},",
-        steal_percent.map_or("null".to_owned(), json_f)
-    );
-    let _ = writeln!(j, "  \"trips\": {},", cfg.trips);
-    let _ = writeln!(j, "  \"rounds\": {},", cfg.rounds);
-    let _ = writeln!(j, "  \"warmup_per_round\": {},", cfg.warmup);
-    let _ = writeln!(j, "  \"timeout_ms\": {},", cfg.timeout.as_millis());
-    let _ = writeln!(
-        j,
-        "  \"request\": {{\"type\": \"locoman.robot_state_t\", \"bytes\": {request_bytes}}},"
-    );
-    let _ = writeln!(j, "  \"unit\": \"us\",");
-    j.push_str("  \"results\": [");
-    for (i, r) in results.iter().enumerate() {
-        let case = &r.case;
-        j.push_str(if i == 0 { "\n" } else { ",\n" });
-        let _ = write!(
-            j,
-            "    {{\"key\": {}, \"peer\": {}, \"initiator\": {}, \"responder\": {}, \"variant\": {}, ",
-            json_str(case.key),
-            json_str(case.peer),
-            json_str(match case.initiator {
-                Initiator::Rust => "rust",
-                Initiator::C => "c",
-            }),
-            json_str(case.responder.name()),
-            json_str(case.variant)
-        );
-        let m = &r.total;
-        match (&r.skipped, &r.failed, stats(&m.samples_ns)) {
-            (None, None, Some(s)) => {
-                let _ = write!(
-                    j,
-                    "\"status\": \"ok\", \"n\": {}, \"lost\": {}, \"stale\": {}, \"bad\": {}, \
-                     \"warmup_lost\": {}, \"max_ready_ms\": {}, \"answer_bytes\": {}, \
-                     \"min_us\": {}, \"median_us\": {}, \"p99_us\": {}, \"mean_us\": {}, \
-                     \"max_us\": {}, \"round_medians_us\": {}, \"self_reported\": {}}}",
-                    s.n,
-                    m.lost,
-                    m.stale,
-                    m.bad,
-                    m.warmup_lost,
-                    json_f(m.ready_ms),
-                    m.answer_bytes,
-                    json_f(s.min),
-                    json_f(s.median),
-                    json_f(s.p99),
-                    json_f(s.mean),
-                    json_f(s.max),
-                    json_list(&r.round_medians, |&x| json_f(x)),
-                    json_list(&r.notes, |n| json_str(n)),
-                );
+    let rows: Vec<Value> = results
+        .iter()
+        .map(|r| {
+            let case = &r.case;
+            let mut row = json!({
+                "key": case.key,
+                "peer": case.peer,
+                "initiator": match case.initiator {
+                    Initiator::Rust => "rust",
+                    Initiator::C => "c",
+                },
+                "responder": case.responder.name(),
+                "variant": case.variant,
+            });
+            let m = &r.total;
+            let more = match (&r.skipped, &r.failed, stats(&m.samples_ns)) {
+                (None, None, Some(s)) => json!({
+                    "status": "ok",
+                    "n": s.n,
+                    "lost": m.lost,
+                    "stale": m.stale,
+                    "bad": m.bad,
+                    "warmup_lost": m.warmup_lost,
+                    "max_ready_ms": m.ready_ms,
+                    "answer_bytes": m.answer_bytes,
+                    "min_us": s.min,
+                    "median_us": s.median,
+                    "p99_us": s.p99,
+                    "mean_us": s.mean,
+                    "max_us": s.max,
+                    "round_medians_us": r.round_medians,
+                    "self_reported": r.notes,
+                }),
+                (skipped, failed, _) => {
+                    let (status, why) = match (skipped, failed) {
+                        (Some(why), _) => ("skipped", why.as_str()),
+                        (None, Some(why)) => ("failed", why.as_str()),
+                        (None, None) => ("failed", "no round trip answered"),
+                    };
+                    json!({"status": status, "reason": why})
+                }
+            };
+            if let (Some(row), Value::Object(more)) = (row.as_object_mut(), more) {
+                row.extend(more);
             }
-            (skipped, failed, _) => {
-                let (status, why) = match (skipped, failed) {
-                    (Some(why), _) => ("skipped", why.as_str()),
-                    (None, Some(why)) => ("failed", why.as_str()),
-                    (None, None) => ("failed", "no round trip answered"),
-                };
-                let _ = write!(
-                    j,
-                    "\"status\": \"{status}\", \"reason\": {}}}",
-                    json_str(why)
-                );
-            }
-        }
-    }
-    j.push_str("\n  ]\n}\n");
+            row
+        })
+        .collect();
+    let report = json!({
+        "bench": "pingpong",
+        "unix_time": unix,
+        "quick": cfg.quick,
+        "url": URL,
+        "lcm_version": lcm::build_info::VERSION,
+        "lcm_lib_dir": lcm::build_info::LIB_DIR,
+        "cc": peers.c.as_ref().ok().map(|c| c.cc.as_str()),
+        "python": peers.python.as_ref().ok().map(|p| p.1.as_str()),
+        "kernel": kernel.trim(),
+        "cpus": cpus,
+        "cpu_steal_percent": steal_percent,
+        "trips": cfg.trips,
+        "rounds": cfg.rounds,
+        "warmup_per_round": cfg.warmup,
+        "timeout_ms": cfg.timeout.as_millis() as u64,
+        "request": {"type": "locoman.robot_state_t", "bytes": request_bytes},
+        "unit": "us",
+        "statistics": "min, median, p99 (nearest rank), mean and max of the measured round trips",
+        "results": rows,
+    });
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir)?;
     }
-    std::fs::write(path, j)?;
+    std::fs::write(path, serde_json::to_string_pretty(&report)? + "\n")?;
     Ok(())
 }
 
@@ -1260,7 +1167,7 @@ fn responder(args: &[String]) -> Result<ExitCode> {
             _ => return Err(format!("unknown responder option {a}").into()),
         }
     }
-    if !lcm::netns::inside(lcm::netns::Setup::Multicast) {
+    if !netns::inside(netns::Setup::Multicast) {
         return Err("the responder only runs inside the bench's private network namespace".into());
     }
     let idle = Duration::from_millis(idle_ms);
@@ -1346,19 +1253,8 @@ fn main() -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    if !lcm::netns::inside(lcm::netns::Setup::Multicast) {
-        // Multicast only inside a private network namespace: run again through netns.sh.
-        let script = workspace().join("scripts/netns.sh");
-        let err = match std::env::current_exe() {
-            Ok(exe) => Command::new(&script).arg(exe).args(&args).exec(),
-            Err(e) => e,
-        };
-        eprintln!(
-            "pingpong: cannot re-execute through {}: {err}",
-            script.display()
-        );
-        return ExitCode::FAILURE;
-    }
+    // Multicast only inside a private network namespace: this re-runs the bench in one.
+    netns::reexec_unless_inside();
     match run(&cfg) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::FAILURE,

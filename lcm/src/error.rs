@@ -22,7 +22,7 @@ pub enum Error {
         "no route to the LCM multicast group {group}:{port} (URL `{url}`): {source}. \
          LCM over UDP multicast needs a multicast route. For local use, as root: \
          `ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo` \
-         (or run inside a private network namespace where that is done, see `lcm::netns`; \
+         (or run inside a private network namespace where that is done, e.g. `scripts/netns.sh`; \
          on a robot, route 224.0.0.0/4 to the interface facing the other hosts)"
     )]
     NoMulticastRoute {

@@ -1,7 +1,6 @@
 //! Safe Rust bindings to the [LCM](https://lcm-proj.github.io/lcm/) C library, the
 //! publish/subscribe transport of the LocoMan stack (robot, controller and simulator bridge talk
-//! over LCM UDP multicast), plus pure-Rust LCM log files and a test helper for private network
-//! namespaces.
+//! over LCM UDP multicast), plus pure-Rust LCM log files.
 //!
 //! * [`Lcm`]: create an instance, [`publish`](Lcm::publish) bytes or
 //!   [`publish_message`](Lcm::publish_message) typed messages (any [`lcm_codec::Message`], as
@@ -11,7 +10,6 @@
 //!   [`handle`](Lcm::handle) / [`handle_timeout`](Lcm::handle_timeout) or your own `poll` on
 //!   [`fileno`](Lcm::fileno).
 //! * [`log`]: read and write LCM log files (the `lcm-logger` format) without the C library.
-//! * [`netns`]: run a multicast test inside a private network namespace.
 //! * [`ffi`]: the raw bindgen bindings, for what the safe API does not cover.
 //!
 //! # Example
@@ -57,8 +55,8 @@
 //! `udpm://` needs a multicast route. Without one, [`Lcm::new`] returns
 //! [`Error::NoMulticastRoute`] explaining the fix:
 //! `ip link set lo multicast on; ip route add 224.0.0.0/4 dev lo` (as root). Tests instead run
-//! in a private network namespace through [`netns::enter_or_reexec`]. The default URL uses
-//! `ttl=0`, so nothing leaves the host.
+//! in a private network namespace (`scripts/netns.sh`, or the workspace's test-support crate
+//! for a single test). The default URL uses `ttl=0`, so nothing leaves the host.
 //!
 //! # Finding the C library (build time)
 //!
@@ -101,7 +99,6 @@ pub mod ffi;
 mod client;
 mod error;
 pub mod log;
-pub mod netns;
 
 pub use client::{
     Lcm, ReceivedRaw, RecvInfo, Subscription, SubscriptionStats, DEFAULT_GROUP, DEFAULT_PORT,

@@ -1,14 +1,12 @@
 //! Without a multicast route, `Lcm::new` says how to add one.
 
-use lcm::netns::{self, Setup};
 use lcm::{Error, Lcm};
+use locoman_test_support::netns::Setup;
 
 #[test]
 fn no_multicast_route_gives_the_fix() {
     // A private namespace with only `lo` up: no route to 224.0.0.0/4.
-    if !netns::enter_or_reexec_with("no_multicast_route_gives_the_fix", Setup::LoopbackOnly) {
-        return;
-    }
+    locoman_test_support::in_netns!(Setup::LoopbackOnly);
     let err = Lcm::new(None).unwrap_err();
     let text = err.to_string();
     match &err {

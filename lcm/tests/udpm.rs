@@ -1,6 +1,6 @@
 //! Publish/subscribe over real UDP multicast, each test in its own private network namespace
-//! (see `lcm::netns`). Every test uses its own channels, so the suite also works when it is run
-//! as a whole inside one namespace (`LOCOMAN_NETNS=1`, tests in parallel).
+//! (see `locoman_test_support::netns`). Every test uses its own channels, so the suite also
+//! works when it is run as a whole inside one namespace (`LOCOMAN_NETNS=1`, tests in parallel).
 
 mod common;
 
@@ -22,9 +22,7 @@ fn pose_fingerprint_matches_lcm_gen() {
 
 #[test]
 fn raw_roundtrip_over_udpm() {
-    if !lcm::netns::enter_or_reexec("raw_roundtrip_over_udpm") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let publisher = Lcm::new(None).unwrap();
     let subscriber = Lcm::new(None).unwrap();
     assert_eq!(subscriber.url(), lcm::DEFAULT_URL);
@@ -68,9 +66,7 @@ fn raw_roundtrip_over_udpm() {
 
 #[test]
 fn typed_subscribe_drops_and_counts_wrong_types() {
-    if !lcm::netns::enter_or_reexec("typed_subscribe_drops_and_counts_wrong_types") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let publisher = Lcm::new(None).unwrap();
     let subscriber = Lcm::new(None).unwrap();
     let got = Arc::new(Mutex::new(Vec::<(Pose, String, usize)>::new()));
@@ -110,9 +106,7 @@ fn typed_subscribe_drops_and_counts_wrong_types() {
 
 #[test]
 fn wrong_fingerprint_is_reported() {
-    if !lcm::netns::enter_or_reexec("wrong_fingerprint_is_reported") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let lcm = Lcm::new(None).unwrap();
     let sub = lcm
         .subscribe::<Pose, _>("WRONGFP_POSE", |_, _| panic!("must not decode"))
@@ -131,9 +125,7 @@ fn wrong_fingerprint_is_reported() {
 
 #[test]
 fn bounded_channel_drops_and_counts_when_full() {
-    if !lcm::netns::enter_or_reexec("bounded_channel_drops_and_counts_when_full") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let lcm = Lcm::new(None).unwrap();
     let (sub, rx) = lcm.subscribe_channel::<Pose>("BOUNDED_POSE", 4).unwrap();
     for t in 0..10 {
@@ -165,9 +157,7 @@ fn bounded_channel_drops_and_counts_when_full() {
 
 #[test]
 fn panicking_handler_is_reported_and_survived() {
-    if !lcm::netns::enter_or_reexec("panicking_handler_is_reported_and_survived") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let lcm = Lcm::new(None).unwrap();
     let calls = Arc::new(AtomicUsize::new(0));
     let c = calls.clone();
@@ -221,9 +211,7 @@ fn panicking_handler_is_reported_and_survived() {
 
 #[test]
 fn handle_timeout_returns_false_on_timeout() {
-    if !lcm::netns::enter_or_reexec("handle_timeout_returns_false_on_timeout") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     // A port of its own: any packet on the group, even for a channel nobody subscribed to,
     // makes handle_timeout return true, and other tests publish concurrently.
     let lcm = Lcm::new(Some("udpm://239.255.76.67:7691?ttl=0")).unwrap();
@@ -242,9 +230,7 @@ fn handle_timeout_returns_false_on_timeout() {
 
 #[test]
 fn raised_queue_capacity_loses_nothing_in_a_burst() {
-    if !lcm::netns::enter_or_reexec("raised_queue_capacity_loses_nothing_in_a_burst") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     const N: i64 = 1000;
     let url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
     let publisher = Lcm::new(Some(url)).unwrap();
@@ -288,9 +274,7 @@ fn raised_queue_capacity_loses_nothing_in_a_burst() {
 
 #[test]
 fn channel_regex_subscription() {
-    if !lcm::netns::enter_or_reexec("channel_regex_subscription") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let lcm = Lcm::new(None).unwrap();
     let got = Arc::new(Mutex::new(Vec::<String>::new()));
     let sink = got.clone();
@@ -323,9 +307,7 @@ fn channel_regex_subscription() {
 
 #[test]
 fn fileno_polls_readable_when_a_message_waits() {
-    if !lcm::netns::enter_or_reexec("fileno_polls_readable_when_a_message_waits") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     use std::os::fd::AsRawFd;
     // A port of its own: the socket turns readable on any packet of the group, and the other
     // tests of this binary publish on the default one at the same time.

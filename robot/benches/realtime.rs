@@ -10,10 +10,7 @@ use locoman_robot::fake::FakeBackend;
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
-
-fn percentile(sorted: &[u64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize] as f64 / 1000.0
-}
+use locoman_test_support::stats::Summary;
 
 fn main() {
     let quick = !std::env::args().any(|a| a == "--bench");
@@ -38,15 +35,17 @@ fn main() {
         &AtomicBool::new(false),
     )
     .unwrap();
-    let mut p = stats.tick_periods_ns.clone();
-    p.sort_unstable();
+    let period_us = Summary::of_values(stats.tick_periods_ns.iter().map(|&ns| ns as f64))
+        .expect("the loop ran more than one servo tick")
+        .scaled(1e-3);
     let rate = stats.states_published as f64 / stats.wall.as_secs_f64();
-    let (med, p99, max) = (
-        percentile(&p, 0.5),
-        percentile(&p, 0.99),
-        *p.last().unwrap() as f64 / 1000.0,
-    );
-    let min = p[0] as f64 / 1000.0;
+    let Summary {
+        min,
+        median: med,
+        p99,
+        max,
+        ..
+    } = period_us;
     println!(
         "realtime loop, fake backend, {seconds} s: {} servo ticks, {} overruns",
         stats.servo_ticks, stats.overruns
@@ -58,11 +57,16 @@ fn main() {
     if !quick {
         let dir = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../target/bench");
         std::fs::create_dir_all(&dir).unwrap();
-        let json = format!(
-            "{{\"backend\":\"fake\",\"seconds\":{seconds},\"servo_ticks\":{},\"overruns\":{},\"period_us\":{{\"min\":{min},\"median\":{med},\"p99\":{p99},\"max\":{max}}},\"state_rate_hz\":{rate}}}\n",
-            stats.servo_ticks, stats.overruns
-        );
-        std::fs::write(dir.join("realtime.json"), json).unwrap();
+        let json = serde_json::json!({
+            "backend": "fake",
+            "seconds": seconds,
+            "servo_ticks": stats.servo_ticks,
+            "overruns": stats.overruns,
+            "period_us": period_us,
+            "state_rate_hz": rate,
+        });
+        let text = serde_json::to_string(&json).unwrap() + "\n";
+        std::fs::write(dir.join("realtime.json"), text).unwrap();
         println!("wrote {}", dir.join("realtime.json").display());
     }
 }

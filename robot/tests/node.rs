@@ -1,6 +1,6 @@
 //! The robot-side node over real LCM (private network namespace), on the fake backend: every kind
-//! of bad command is refused, counted by reason and never reaches the actuators; lockstep runs
-//! are deterministic.
+//! of bad command is refused, counted by reason and never reaches the actuators; a command with
+//! `enable = false` damps and reports DAMPING until a new ARM; lockstep runs are deterministic.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -12,6 +12,7 @@ use locoman_robot::gate::Reject;
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing, RunStats};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
+use locoman_test_support::in_netns;
 use locoman_types::channels;
 use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t};
 use locoman_types::Message;
@@ -40,19 +41,44 @@ struct Outcome {
     max_tau: f64,
 }
 
+/// What the scripted peer does besides arming the robot and answering every state.
+#[derive(Clone, Copy, Debug)]
+struct Script {
+    /// Sent once, at state BAD_AT, before the good answer.
+    bad: Bad,
+    /// The answer to this state has `enable = false`; every later answer (with
+    /// `enable = true`) asks for q = MOVED_Q instead of the hold position.
+    disable_at: Option<i64>,
+    /// An ARM goes out before the answer to this state.
+    rearm_at: Option<i64>,
+}
+
+/// The hold position of the good answers, and where they ask to go after `disable_at`.
+const HOLD_Q: f64 = 0.2;
+const MOVED_Q: f64 = 1.0;
+
 /// Runs the node (fake backend, lockstep) for `duration_us` with a scripted peer that arms the
 /// robot, answers every state with a gentle hold command, and sends `bad` once at state BAD_AT.
 fn scenario(url: &'static str, bad: Bad, duration_us: i64) -> Outcome {
+    let script = Script {
+        bad,
+        disable_at: None,
+        rearm_at: None,
+    };
+    run_script(url, script, duration_us)
+}
+
+fn run_script(url: &'static str, script: Script, duration_us: i64) -> Outcome {
     let done = Arc::new(AtomicBool::new(false));
     let ready = Arc::new(AtomicBool::new(false));
     let (peer_done, peer_ready) = (done.clone(), ready.clone());
-    let peer = std::thread::spawn(move || peer(url, bad, &peer_done, &peer_ready));
+    let peer = std::thread::spawn(move || peer(url, script, &peer_done, &peer_ready));
     // The first state goes out only once the peer has subscribed.
     while !ready.load(Ordering::SeqCst) {
         std::thread::sleep(Duration::from_millis(1));
     }
     let lcm = Lcm::new(Some(url)).unwrap();
-    let mut backend = FakeBackend::new(500, [0.2; 18]);
+    let mut backend = FakeBackend::new(500, [HOLD_Q; 18]);
     let runtime = Runtime::new(
         RuntimeConfig::default(),
         JointLimits::symmetric(3.0, 30.0, 30.0, 200.0, 10.0),
@@ -79,7 +105,8 @@ fn scenario(url: &'static str, bad: Bad, duration_us: i64) -> Outcome {
     }
 }
 
-fn peer(url: &str, bad: Bad, done: &AtomicBool, ready: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
+fn peer(url: &str, script: Script, done: &AtomicBool, ready: &AtomicBool) -> (Vec<Vec<u8>>, f64) {
+    let bad = script.bad;
     let lcm = Lcm::new(Some(url)).unwrap();
     let (sub, rx) = lcm
         .subscribe_channel::<robot_state_t>(channels::STATE, 1000)
@@ -100,13 +127,18 @@ fn peer(url: &str, bad: Bad, done: &AtomicBool, ready: &AtomicBool) -> (Vec<Vec<
         lcm.handle_timeout(Duration::from_millis(20)).unwrap();
         while let Ok(state) = rx.try_recv() {
             max_tau = state.tau_cmd.iter().fold(max_tau, |m, t| m.max(t.abs()));
+            let disabled_at = script.disable_at.filter(|&d| state.seq >= d);
             let mut good = joint_command_t {
                 seq: seq + 1,
                 state_seq: state.seq,
-                q_des: [0.2; 18],
+                q_des: [if disabled_at.is_some_and(|d| state.seq > d) {
+                    MOVED_Q
+                } else {
+                    HOLD_Q
+                }; 18],
                 kp: [5.0; 18],
                 kd: [0.2; 18],
-                enable: true,
+                enable: disabled_at != Some(state.seq),
                 ..Default::default()
             };
             if state.seq == BAD_AT && bad != Bad::None {
@@ -145,7 +177,7 @@ fn peer(url: &str, bad: Bad, done: &AtomicBool, ready: &AtomicBool) -> (Vec<Vec<
             // Arm once a command has been accepted, and before the answer to this state: the
             // node handles messages in order and steps only after the answer, so the arming
             // lands in the same control period in every run.
-            if !armed && seq > 0 {
+            if (!armed && seq > 0) || script.rearm_at == Some(state.seq) {
                 let arm = estop_t {
                     action: estop_t::ACTION_ARM,
                     source: "test peer".into(),
@@ -184,65 +216,75 @@ fn check_rejected(url: &'static str, bad: Bad, reason: Reject) {
     assert_eq!(last.mode, robot_state_t::MODE_ARMED);
 }
 
-macro_rules! netns_test {
-    ($name:ident, $body:block) => {
-        #[test]
-        fn $name() {
-            if !lcm::netns::enter_or_reexec(stringify!($name)) {
-                return;
-            }
-            $body
-        }
-    };
-}
-
-netns_test!(nan_command_is_rejected_and_never_applied, {
+#[test]
+fn nan_command_is_rejected_and_never_applied() {
+    in_netns!();
     check_rejected(
         "udpm://239.255.76.67:7701?ttl=0",
         Bad::Nan,
         Reject::NonFinite,
     );
-});
-netns_test!(inf_command_is_rejected_and_never_applied, {
+}
+
+#[test]
+fn inf_command_is_rejected_and_never_applied() {
+    in_netns!();
     check_rejected(
         "udpm://239.255.76.67:7702?ttl=0",
         Bad::Inf,
         Reject::NonFinite,
     );
-});
-netns_test!(negative_kp_is_rejected_and_never_applied, {
+}
+
+#[test]
+fn negative_kp_is_rejected_and_never_applied() {
+    in_netns!();
     check_rejected(
         "udpm://239.255.76.67:7703?ttl=0",
         Bad::NegativeKp,
         Reject::BadGains,
     );
-});
-netns_test!(stale_command_is_rejected_and_never_applied, {
+}
+
+#[test]
+fn stale_command_is_rejected_and_never_applied() {
+    in_netns!();
     check_rejected("udpm://239.255.76.67:7704?ttl=0", Bad::Stale, Reject::Stale);
-});
-netns_test!(replayed_seq_is_rejected_and_never_applied, {
+}
+
+#[test]
+fn replayed_seq_is_rejected_and_never_applied() {
+    in_netns!();
     check_rejected(
         "udpm://239.255.76.67:7705?ttl=0",
         Bad::Replayed,
         Reject::Replayed,
     );
-});
-netns_test!(another_type_on_the_command_channel_is_rejected, {
+}
+
+#[test]
+fn another_type_on_the_command_channel_is_rejected() {
+    in_netns!();
     check_rejected(
         "udpm://239.255.76.67:7706?ttl=0",
         Bad::OtherType,
         Reject::WrongType,
     );
-});
-netns_test!(truncated_packet_is_rejected_and_never_applied, {
+}
+
+#[test]
+fn truncated_packet_is_rejected_and_never_applied() {
+    in_netns!();
     check_rejected(
         "udpm://239.255.76.67:7707?ttl=0",
         Bad::Truncated,
         Reject::Malformed,
     );
-});
+}
 
-netns_test!(lockstep_runs_are_bit_identical, {
+#[test]
+fn lockstep_runs_are_bit_identical() {
+    in_netns!();
     let a = scenario("udpm://239.255.76.67:7708?ttl=0", Bad::None, 300_000);
     let b = scenario("udpm://239.255.76.67:7708?ttl=0", Bad::None, 300_000);
     assert_eq!(
@@ -254,4 +296,5 @@ netns_test!(lockstep_runs_are_bit_identical, {
     let last = robot_state_t::decode(a.states.last().unwrap()).unwrap();
     assert_eq!(last.utime, 300_000);
     assert_eq!(last.commands_accepted, 120);
-});
+}
+

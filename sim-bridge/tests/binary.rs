@@ -13,9 +13,7 @@ fn sim() -> Command {
 
 #[test]
 fn lockstep_run_answers_every_state_of_a_peer() {
-    if !lcm::netns::enter_or_reexec("lockstep_run_answers_every_state_of_a_peer") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let url = "udpm://239.255.76.67:7741?ttl=0";
     let lcm = lcm::Lcm::new(Some(url)).unwrap();
     let (sub, rx) = lcm

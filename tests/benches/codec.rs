@@ -20,6 +20,7 @@ use std::hint::black_box;
 use std::os::raw::c_int;
 use std::time::Instant;
 
+use locoman_test_support::stats::Summary;
 use locoman_types::locoman::{joint_command_t, robot_state_t};
 use locoman_types::Message;
 use serde_json::{json, Value};
@@ -334,33 +335,12 @@ fn measure<M: Bench>(bytes: &[u8], batches: usize, iters: usize, samples: &mut S
     assert_eq!(rust_buf, c_buf, "{name}: last encodings differ");
 }
 
-#[derive(Clone, Copy)]
-struct Stats {
-    median: f64,
-    p99: f64,
-    min: f64,
+fn stats(samples: &[f64]) -> Summary {
+    Summary::of(samples).expect("at least one batch")
 }
 
-fn stats(samples: &[f64]) -> Stats {
-    let mut v = samples.to_vec();
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    let median = if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        (v[n / 2 - 1] + v[n / 2]) / 2.0
-    };
-    // Nearest rank.
-    let p99 = v[((0.99 * n as f64).ceil() as usize).clamp(1, n) - 1];
-    Stats {
-        median,
-        p99,
-        min: v[0],
-    }
-}
-
-fn stats_json(s: Stats) -> Value {
-    json!({ "median": s.median, "p99": s.p99, "min": s.min })
+fn stats_json(s: Summary) -> Value {
+    json!(s)
 }
 
 fn env_usize(name: &str, default: usize) -> usize {
@@ -490,7 +470,7 @@ fn main() {
         "unit": "ns/message",
         "batches": batches,
         "messages_per_batch": iters,
-        "statistics": "median, p99 (nearest rank) and min of the per-batch mean ns/message",
+        "statistics": "median, p99 (nearest rank), mean, min and max of the per-batch mean ns/message",
         "rust": "locoman-types (lcm-gen-rs + lcm-codec), cargo bench profile",
         "c": env!("LOCOMAN_BENCH_C_COMPILER"),
         "max_ratio_goal": MAX_RATIO,

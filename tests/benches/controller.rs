@@ -18,16 +18,17 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use lcm::log::Reader;
+use locoman_test_support::stats::Summary;
 use locoman_tests::closed_loop::ClosedLoop;
 use locoman_types::channels;
 use locoman_types::locoman::controller_status_t;
 
-fn percentile(sorted: &[f64], p: f64) -> f64 {
-    sorted[((sorted.len() - 1) as f64 * p).round() as usize]
+fn summary(us: &[f64]) -> Summary {
+    Summary::of(us).expect("the scenario has ticks of every kind measured (it trots)")
 }
 
 fn main() {
-    locoman_tests::reexec_in_netns_unless_inside();
+    locoman_test_support::netns::reexec_unless_inside();
     let quick = !std::env::args().any(|a| a == "--bench");
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..");
     let out_dir = root.join("target/bench");
@@ -52,36 +53,29 @@ fn main() {
             }
         }
     }
-    trot.sort_by(f64::total_cmp);
-    all.sort_by(f64::total_cmp);
+    let (trot, all) = (summary(&trot), summary(&all));
     let stats = &outcome.controllers[0];
-    // Sorted µs of all ticks and of the trotting ones.
+    // µs of all ticks and of the trotting ones.
     let split = |ns: &[u32]| {
-        let mut all: Vec<f64> = ns.iter().map(|&n| n as f64 * 1e-3).collect();
-        let mut trot: Vec<f64> = ns
+        let all: Vec<f64> = ns.iter().map(|&n| n as f64 * 1e-3).collect();
+        let trot: Vec<f64> = ns
             .iter()
             .zip(&stats.fsm)
             .filter(|(_, &f)| f == controller_status_t::FSM_LOCOMOTION)
             .map(|(&n, _)| n as f64 * 1e-3)
             .collect();
-        all.sort_by(f64::total_cmp);
-        trot.sort_by(f64::total_cmp);
-        (all, trot)
+        (summary(&all), summary(&trot))
     };
     let (command_all, command_trot) = split(&stats.command_ns);
     let (answer_all, answer_trot) = split(&stats.answer_ns);
     let rtf = duration / wall;
     println!(
         "controller tick while trotting: median {:.0} µs, p99 {:.0} µs ({} ticks)",
-        percentile(&trot, 0.5),
-        percentile(&trot, 0.99),
-        trot.len()
+        trot.median, trot.p99, trot.n
     );
     println!(
         "controller tick, whole scenario: median {:.0} µs, p99 {:.0} µs ({} ticks)",
-        percentile(&all, 0.5),
-        percentile(&all, 0.99),
-        all.len()
+        all.median, all.p99, all.n
     );
     for (what, trot, all) in [
         ("state to command published", &command_trot, &command_all),
@@ -93,10 +87,7 @@ fn main() {
     ] {
         println!(
             "{what}: while trotting median {:.0} µs, p99 {:.0} µs; whole scenario median {:.0} µs, p99 {:.0} µs",
-            percentile(trot, 0.5),
-            percentile(trot, 0.99),
-            percentile(all, 0.5),
-            percentile(all, 0.99)
+            trot.median, trot.p99, all.median, all.p99
         );
     }
     println!(
@@ -105,12 +96,12 @@ fn main() {
     );
     let json = serde_json::json!({
         "scenario": "controller/scenarios/default.toml",
-        "trot_tick_us": {"median": percentile(&trot, 0.5), "p99": percentile(&trot, 0.99), "n": trot.len()},
-        "all_tick_us": {"median": percentile(&all, 0.5), "p99": percentile(&all, 0.99), "n": all.len()},
-        "trot_state_to_command_us": {"median": percentile(&command_trot, 0.5), "p99": percentile(&command_trot, 0.99), "n": command_trot.len()},
-        "all_state_to_command_us": {"median": percentile(&command_all, 0.5), "p99": percentile(&command_all, 0.99), "n": command_all.len()},
-        "trot_tick_and_publish_us": {"median": percentile(&answer_trot, 0.5), "p99": percentile(&answer_trot, 0.99), "n": answer_trot.len()},
-        "all_tick_and_publish_us": {"median": percentile(&answer_all, 0.5), "p99": percentile(&answer_all, 0.99), "n": answer_all.len()},
+        "trot_tick_us": trot,
+        "all_tick_us": all,
+        "trot_state_to_command_us": command_trot,
+        "all_state_to_command_us": command_all,
+        "trot_tick_and_publish_us": answer_trot,
+        "all_tick_and_publish_us": answer_all,
         "lockstep_real_time_factor": rtf,
         "sim_seconds": duration,
         "wall_seconds": wall,

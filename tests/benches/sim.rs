@@ -20,16 +20,15 @@ use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
 use locoman_sim::{InitialPose, MujocoBackend, SimConfig};
+use locoman_test_support::stats::Summary;
 use locoman_tests::stand::stand_pose;
 use locoman_types::channels;
 use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t};
 
 const URL: &str = "udpm://239.255.76.67:7731?ttl=0";
 
-fn stats_us(mut ns: Vec<f64>) -> (f64, f64, f64) {
-    ns.sort_by(f64::total_cmp);
-    let at = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize] / 1000.0;
-    (at(0.5), at(0.99), ns[ns.len() - 1] / 1000.0)
+fn stats_us(ns: &[f64]) -> Summary {
+    Summary::of(ns).expect("samples were taken").scaled(1e-3)
 }
 
 fn standing() -> MujocoBackend {
@@ -66,7 +65,7 @@ fn hold(state: &robot_state_t, seq: i64) -> joint_command_t {
 }
 
 fn main() {
-    locoman_tests::reexec_in_netns_unless_inside();
+    locoman_test_support::netns::reexec_unless_inside();
     let quick = !std::env::args().any(|a| a == "--bench");
     let (steps, lockstep_s, realtime_s) = if quick {
         (500, 0.5, 0.2)
@@ -86,7 +85,7 @@ fn main() {
         b.step().unwrap();
         tick_ns.push(t.elapsed().as_nanos() as f64);
     }
-    let (tick_med, tick_p99, _) = stats_us(tick_ns);
+    let tick = stats_us(&tick_ns);
     let xml = locoman_sim::model::locoman_mjcf(&Description::locoman(), &SimConfig::default());
     let model = mujoco_rs::prelude::MjModel::from_xml_string(&xml).unwrap();
     let mut data = mujoco_rs::prelude::MjData::new(&model);
@@ -96,9 +95,15 @@ fn main() {
         data.step();
         raw_ns.push(t.elapsed().as_nanos() as f64);
     }
-    let (raw_med, raw_p99, _) = stats_us(raw_ns);
-    println!("MuJoCo step (raw mj_step, model falling from its reference pose): median {raw_med:.1} µs, p99 {raw_p99:.1} µs");
-    println!("backend servo tick (read + write + mj_step + mj_forward, standing): median {tick_med:.1} µs, p99 {tick_p99:.1} µs");
+    let raw = stats_us(&raw_ns);
+    println!(
+        "MuJoCo step (raw mj_step, model falling from its reference pose): median {:.1} µs, p99 {:.1} µs",
+        raw.median, raw.p99
+    );
+    println!(
+        "backend servo tick (read + write + mj_step + mj_forward, standing): median {:.1} µs, p99 {:.1} µs",
+        tick.median, tick.p99
+    );
 
     // 2. Lockstep with a trivial responder.
     let done = Arc::new(AtomicBool::new(false));
@@ -182,22 +187,22 @@ fn main() {
     )
     .unwrap();
     let periods: Vec<f64> = rts.tick_periods_ns.iter().map(|&n| n as f64).collect();
-    let (p_med, p_p99, p_max) = stats_us(periods);
+    let period = stats_us(&periods);
     let rate = rts.states_published as f64 / rts.wall.as_secs_f64();
     println!(
-        "realtime: servo period median {p_med:.1} µs, p99 {p_p99:.1} µs, max {p_max:.1} µs (target 500); {} overruns in {} ticks; states {rate:.1} Hz (target 400)",
-        rts.overruns, rts.servo_ticks
+        "realtime: servo period median {:.1} µs, p99 {:.1} µs, max {:.1} µs (target 500); {} overruns in {} ticks; states {rate:.1} Hz (target 400)",
+        period.median, period.p99, period.max, rts.overruns, rts.servo_ticks
     );
 
     if !quick {
         let dir = std::path::PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../target/bench"));
         std::fs::create_dir_all(&dir).unwrap();
         let json = serde_json::json!({
-            "mj_step_us": {"median": raw_med, "p99": raw_p99},
-            "backend_tick_us": {"median": tick_med, "p99": tick_p99},
+            "mj_step_us": raw,
+            "backend_tick_us": tick,
             "lockstep": {"simulated_s": lockstep_s, "wall_s": ls.wall.as_secs_f64(), "real_time_factor": rtf,
                           "states": ls.states_published, "unanswered": ls.unanswered_states},
-            "realtime": {"seconds": realtime_s, "servo_period_us": {"median": p_med, "p99": p_p99, "max": p_max},
+            "realtime": {"seconds": realtime_s, "servo_period_us": period,
                           "overruns": rts.overruns, "servo_ticks": rts.servo_ticks, "state_rate_hz": rate},
         });
         let path = dir.join("sim.json");

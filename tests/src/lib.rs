@@ -23,23 +23,6 @@ use rand::Rng;
 use serde_json::{Map, Value};
 
 pub mod closed_loop;
-
-/// For benchmark programs that need multicast: unless already inside a private network
-/// namespace (`scripts/netns.sh` sets `LOCOMAN_NETNS=1`), runs this program again through
-/// `scripts/netns.sh` with the same arguments and exits with its status.
-pub fn reexec_in_netns_unless_inside() {
-    if std::env::var("LOCOMAN_NETNS").as_deref() == Ok("1") {
-        return;
-    }
-    let exe = std::env::current_exe().expect("current executable");
-    let script = concat!(env!("CARGO_MANIFEST_DIR"), "/../scripts/netns.sh");
-    let status = std::process::Command::new(script)
-        .arg(exe)
-        .args(std::env::args().skip(1))
-        .status()
-        .expect("run scripts/netns.sh");
-    std::process::exit(status.code().unwrap_or(1));
-}
 pub mod stand;
 
 /// The torture types.

@@ -16,9 +16,7 @@ static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 
 #[test]
 fn a_controller_tick_allocates_nothing_after_warm_up() {
-    if !lcm::netns::enter_or_reexec("a_controller_tick_allocates_nothing_after_warm_up") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let log = dir.join("controller-no-alloc.lcmlog");
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\

@@ -109,11 +109,7 @@ fn timeline(o: &Outcome) -> Timeline {
 
 #[test]
 fn stand_up_then_stance_holds_height_within_1_cm_and_attitude_within_2_degrees() {
-    if !lcm::netns::enter_or_reexec(
-        "stand_up_then_stance_holds_height_within_1_cm_and_attitude_within_2_degrees",
-    ) {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 13\n";
     let o = ClosedLoop::new(&url(7771), scenario, 13.0, &log_path("stance")).run();
     let r = o.report(NOMINAL);
@@ -136,11 +132,7 @@ fn stand_up_then_stance_holds_height_within_1_cm_and_attitude_within_2_degrees()
 
 #[test]
 fn trot_forward_at_0_3_m_s_tracks_velocity_without_drifting_sideways() {
-    if !lcm::netns::enter_or_reexec(
-        "trot_forward_at_0_3_m_s_tracks_velocity_without_drifting_sideways",
-    ) {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let scenario = include_str!("../../controller/scenarios/trot.toml");
     let o = ClosedLoop::new(&url(7772), scenario, 17.0, &log_path("trot")).run();
     let r = o.report(NOMINAL);
@@ -194,9 +186,7 @@ fn largest_step(xs: &[[f64; 18]]) -> f64 {
 
 #[test]
 fn turning_at_0_3_rad_s_is_tracked_within_20_percent() {
-    if !lcm::netns::enter_or_reexec("turning_at_0_3_rad_s_is_tracked_within_20_percent") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let scenario = include_str!("../../controller/scenarios/turn.toml");
     let o = ClosedLoop::new(&url(7773), scenario, 17.0, &log_path("turn")).run();
     let r = o.report(NOMINAL);
@@ -213,9 +203,7 @@ fn turning_at_0_3_rad_s_is_tracked_within_20_percent() {
 
 #[test]
 fn trotting_in_place_is_stable_for_30_s() {
-    if !lcm::netns::enter_or_reexec("trotting_in_place_is_stable_for_30_s") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let scenario = include_str!("../../controller/scenarios/trot-in-place.toml");
     let o = ClosedLoop::new(&url(7774), scenario, 35.0, &log_path("trot-in-place")).run();
     let r = o.report(NOMINAL);
@@ -240,9 +228,7 @@ fn trotting_in_place_is_stable_for_30_s() {
 
 #[test]
 fn estimator_drifts_less_than_5_cm_over_a_1_m_trot() {
-    if !lcm::netns::enter_or_reexec("estimator_drifts_less_than_5_cm_over_a_1_m_trot") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     // 1 m at 0.3 m/s (the ramp to 0.3 m/s takes 0.6 s, the stop as long), then stand.
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
                     [[step]]\nat = 3\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0]\n\
@@ -276,9 +262,7 @@ fn sideways_push(at: f64) -> Push {
 
 #[test]
 fn a_sideways_push_is_survived_standing_and_trotting() {
-    if !lcm::netns::enter_or_reexec("a_sideways_push_is_survived_standing_and_trotting") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
                     [[step]]\nat = 6\nmode = \"locomotion\"\nvelocity = [0.2, 0, 0]\n\
                     [[step]]\nat = 13\nmode = \"stance\"\n[[step]]\nat = 15\n";
@@ -301,9 +285,7 @@ fn a_sideways_push_is_survived_standing_and_trotting() {
 
 #[test]
 fn losing_10_percent_of_commands_trips_no_watchdog_and_no_fall() {
-    if !lcm::netns::enter_or_reexec("losing_10_percent_of_commands_trips_no_watchdog_and_no_fall") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let scenario = include_str!("../../controller/scenarios/trot.toml");
     let mut run = ClosedLoop::new(&url(7777), scenario, 17.0, &log_path("drops"));
     run.command_drop = Some(0.1);
@@ -369,11 +351,7 @@ fn damping_and_rearm(t: &Timeline, kill_after: u64) -> (i64, i64) {
 
 #[test]
 fn a_controller_killed_in_stance_leaves_the_robot_damping_and_a_restarted_one_stands_it_up() {
-    if !lcm::netns::enter_or_reexec(
-        "a_controller_killed_in_stance_leaves_the_robot_damping_and_a_restarted_one_stands_it_up",
-    ) {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let stance = "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 1\n";
     let o = kill_and_restart(7779, "kill-stance", stance, 1600, 12.0);
     let t = timeline(&o);
@@ -418,11 +396,7 @@ fn holds_final_stance(r: &Report, after: i64) {
 #[test]
 fn a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_rights_and_stands_it_up(
 ) {
-    if !lcm::netns::enter_or_reexec(
-        "a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_rights_and_stands_it_up",
-    ) {
-        return;
-    }
+    locoman_test_support::in_netns!();
     // Killed 7 s in, mid-trot. With two feet in the air the damped robot collapses and rolls
     // over; the new controller starts while it falls, so its stand-up begins with the
     // self-righting, then rises and holds stance.
@@ -446,9 +420,7 @@ fn a_controller_killed_mid_trot_leaves_the_robot_damping_and_a_restarted_one_rig
 
 #[test]
 fn lying_on_its_back_the_robot_rights_itself_and_stands_up() {
-    if !lcm::netns::enter_or_reexec("lying_on_its_back_the_robot_rights_itself_and_stands_up") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let stance = "[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = 1\n";
     let mut run = ClosedLoop::new(&url(7783), stance, 9.0, &log_path("on-back"));
     run.sim.initial_pose = locoman_sim::InitialPose::OnBack;
@@ -471,11 +443,7 @@ fn lying_on_its_back_the_robot_rights_itself_and_stands_up() {
 
 #[test]
 fn in_real_time_the_controller_keeps_up_stands_and_trots_without_a_watchdog_trip() {
-    if !lcm::netns::enter_or_reexec(
-        "in_real_time_the_controller_keeps_up_stands_and_trots_without_a_watchdog_trip",
-    ) {
-        return;
-    }
+    locoman_test_support::in_netns!();
     // The robot side paced by the wall clock (2 kHz servo, 400 Hz states), as
     // `scripts/run-sim.sh --realtime` and the robot run it: nobody waits for the controller.
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
@@ -509,11 +477,7 @@ fn in_real_time_the_controller_keeps_up_stands_and_trots_without_a_watchdog_trip
 
 #[test]
 fn a_stance_foot_far_from_its_hip_stops_the_trot_and_returns_to_stance() {
-    if !lcm::netns::enter_or_reexec(
-        "a_stance_foot_far_from_its_hip_stops_the_trot_and_returns_to_stance",
-    ) {
-        return;
-    }
+    locoman_test_support::in_netns!();
     // A limit the trot itself exceeds: at 0.3 m/s the stance feet pass a few cm before and
     // behind their stand positions.
     let scenario = include_str!("../../controller/scenarios/trot.toml");

@@ -59,9 +59,7 @@ fn finish(child: Child) -> (bool, String) {
 
 #[test]
 fn rust_to_python_10000_messages_without_loss() {
-    if !lcm::netns::enter_or_reexec("rust_to_python_10000_messages_without_loss") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let dir = python_classes();
     let count = COUNT.to_string();
     let (child, _) = start_peer(
@@ -104,9 +102,7 @@ fn rust_to_python_10000_messages_without_loss() {
 
 #[test]
 fn python_to_rust_10000_messages_without_loss() {
-    if !lcm::netns::enter_or_reexec("python_to_rust_10000_messages_without_loss") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let dir = python_classes();
     let lcm = Lcm::new(Some(URL_FROM_PYTHON)).unwrap();
     let (sub, rx) = lcm
@@ -158,11 +154,7 @@ fn python_to_rust_10000_messages_without_loss() {
 
 #[test]
 fn a_message_of_another_type_is_counted_dropped_and_the_subscriber_keeps_running() {
-    if !lcm::netns::enter_or_reexec(
-        "a_message_of_another_type_is_counted_dropped_and_the_subscriber_keeps_running",
-    ) {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let lcm = Lcm::new(Some(URL_WRONG_TYPE)).unwrap();
     let (sub, rx) = lcm
         .subscribe_channel::<robot_state_t>(channels::STATE, 16)

@@ -200,9 +200,7 @@ fn decode(states: &[Vec<u8>]) -> Vec<robot_state_t> {
 
 #[test]
 fn stands_up_from_lying_and_holds_the_height_for_10_s() {
-    if !lcm::netns::enter_or_reexec("stands_up_from_lying_and_holds_the_height_for_10_s") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let run = simulate(
         "udpm://239.255.76.67:7721?ttl=0",
         InitialPose::Lying,
@@ -235,10 +233,7 @@ fn stands_up_from_lying_and_holds_the_height_for_10_s() {
 
 #[test]
 fn the_watchdog_damps_when_commands_stop_and_rearming_is_needed() {
-    if !lcm::netns::enter_or_reexec("the_watchdog_damps_when_commands_stop_and_rearming_is_needed")
-    {
-        return;
-    }
+    locoman_test_support::in_netns!();
     // Answers until 3 s, silence from 3 s to 3.5 s, answers again after; re-arm at 4 s.
     let answers: Answers = |s| s.utime < 3_000_000 || s.utime >= 3_500_000;
     let rearm: Answers = |s| s.utime == 4_000_000;
@@ -333,9 +328,7 @@ fn the_watchdog_damps_when_commands_stop_and_rearming_is_needed() {
 
 #[test]
 fn two_lockstep_runs_give_bit_identical_state_streams() {
-    if !lcm::netns::enter_or_reexec("two_lockstep_runs_give_bit_identical_state_streams") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     let url = "udpm://239.255.76.67:7723?ttl=0";
     let a = simulate(url, InitialPose::Lying, 2.0, |_| true, |_| false);
     let b = simulate(url, InitialPose::Lying, 2.0, |_| true, |_| false);

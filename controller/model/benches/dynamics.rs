@@ -25,6 +25,7 @@ use locoman_model::{
     crba, forward_kinematics, forward_kinematics_velocity, frame_jacobian, frame_jdot_v, rnea,
     update, Data, Model, TaskFrames,
 };
+use locoman_test_support::stats::Summary;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
@@ -47,24 +48,8 @@ const STANDING: Spread = Spread {
     speed: 1.0,
 };
 
-struct Stats {
-    median: f64,
-    p99: f64,
-    mean: f64,
-}
-
-fn stats(mut ns: Vec<f64>) -> Stats {
-    ns.sort_by(f64::total_cmp);
-    let at = |p: f64| ns[((ns.len() - 1) as f64 * p).round() as usize];
-    Stats {
-        median: at(0.5),
-        p99: at(0.99),
-        mean: ns.iter().sum::<f64>() / ns.len() as f64,
-    }
-}
-
 /// Times `f` call by call over `calls` calls, minus the clock's own cost.
-fn time_calls(calls: usize, overhead: f64, mut f: impl FnMut(usize)) -> Stats {
+fn time_calls(calls: usize, overhead: f64, mut f: impl FnMut(usize)) -> Summary {
     for i in 0..calls / 10 {
         f(i);
     }
@@ -74,7 +59,7 @@ fn time_calls(calls: usize, overhead: f64, mut f: impl FnMut(usize)) -> Stats {
         f(i);
         ns.push((t.elapsed().as_nanos() as f64 - overhead).max(0.0));
     }
-    stats(ns)
+    Summary::of(&ns).expect("at least one call")
 }
 
 fn clock_overhead() -> f64 {
@@ -83,7 +68,7 @@ fn clock_overhead() -> f64 {
         let t = Instant::now();
         ns.push(t.elapsed().as_nanos() as f64);
     }
-    stats(ns).median
+    Summary::of(&ns).expect("100 000 samples").median
 }
 
 fn workspace() -> PathBuf {
@@ -121,7 +106,7 @@ fn main() {
     let overhead = clock_overhead();
     let s = |i: usize| &states[i % STATES];
     let mut J = nalgebra::Matrix6xX::zeros(model.nv);
-    let mut results: Vec<(&str, Stats)> = Vec::new();
+    let mut results: Vec<(&str, Summary)> = Vec::new();
 
     results.push((
         "forward_kinematics",

@@ -12,6 +12,7 @@ use locoman_model::{
     crba, forward_kinematics, frame_jacobian, frame_pose, gravity_forces, integrate, rnea, update,
     Data, Model, TaskFrames,
 };
+use locoman_test_support::assert_near;
 use nalgebra::{Matrix3, Matrix6xX, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
@@ -97,8 +98,7 @@ fn mass_matrix_is_symmetric_positive_definite_and_equals_rnea_columns() {
         let (q, v) = random_state(&model, &desc, &mut rng, ANY);
         crba(&model, &mut data, &q);
         let A = data.mass_matrix.clone();
-        let asym = (&A - A.transpose()).abs().max();
-        assert!(asym < 1e-12, "A not symmetric: {asym:e}");
+        assert_near!(A, A.transpose(), 1e-12, "A symmetric");
         assert!(
             A.clone().cholesky().is_some(),
             "A not positive definite at {q:?}"
@@ -110,18 +110,20 @@ fn mass_matrix_is_symmetric_positive_definite_and_equals_rnea_columns() {
             e[k] = 1.0;
             let col = rnea(&model, &mut data, &q, &zero, &e) - &g;
             e[k] = 0.0;
-            let err = (col - A.column(k)).abs().max();
-            assert!(
-                err < 1e-10 * (1.0 + A.abs().max()),
-                "column {k} of A vs RNEA: {err:e}"
+            assert_near!(
+                col,
+                A.column(k),
+                1e-10 * (1.0 + A.abs().max()),
+                "column {k} of A vs RNEA"
             );
         }
         update(&model, &mut data, &q, &v);
         let bias = data.bias.clone();
-        let err = (rnea(&model, &mut data, &q, &v, &zero) - &bias).abs().max();
-        assert!(
-            err < 1e-10,
-            "b + g from update vs RNEA at zero acceleration: {err:e}"
+        assert_near!(
+            rnea(&model, &mut data, &q, &v, &zero),
+            bias,
+            1e-10,
+            "b + g from update vs RNEA at zero acceleration"
         );
     }
 }

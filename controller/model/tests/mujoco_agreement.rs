@@ -14,6 +14,7 @@ use locoman_description::Description;
 use locoman_model::{
     center_of_mass, forward_kinematics, frame_jacobian, frame_pose, update, Data, Model,
 };
+use locoman_test_support::assert_near;
 use mujoco_rs::prelude::*;
 use nalgebra::{DMatrix, Matrix6xX, Vector3};
 use rand::rngs::StdRng;
@@ -88,18 +89,21 @@ fn mass_matrix_and_bias_agree_with_mujoco_on_random_states() {
             .map(|r| mjd.qfrc_bias()[perm_inv(&perm, r)])
             .collect();
         update(&model, &mut data, &q, &v);
+        // Relative to the largest entry of MuJoCo's matrix and vector.
         let scale_a = max_abs(a_mj.iter().copied());
-        let err_a = max_abs(a_mj.iter().zip(data.mass_matrix.iter()).map(|(a, b)| a - b)) / scale_a;
         let scale_b = max_abs(bias_mj.iter().copied()).max(1.0);
-        let err_b = max_abs(bias_mj.iter().zip(data.bias.iter()).map(|(a, b)| a - b)) / scale_b;
-        assert!(
-            err_a <= 1e-9,
-            "A differs from MuJoCo: relative {err_a:e} at q = {q:?}"
-        );
-        assert!(
-            err_b <= 1e-9,
-            "b + g differs from MuJoCo: relative {err_b:e} at q = {q:?}, v = {v:?}"
-        );
+        let err_a = assert_near!(
+            data.mass_matrix,
+            a_mj,
+            1e-9 * scale_a,
+            "A vs MuJoCo at q = {q:?}"
+        ) / scale_a;
+        let err_b = assert_near!(
+            data.bias,
+            bias_mj,
+            1e-9 * scale_b,
+            "b + g vs MuJoCo at q = {q:?}, v = {v:?}"
+        ) / scale_b;
         worst_a = worst_a.max(err_a);
         worst_b = worst_b.max(err_b);
     }
@@ -163,22 +167,16 @@ fn frame_positions_and_jacobians_agree_with_mujoco() {
             );
             frame_jacobian(&model, &data, f, &mut J);
             let (jacp, jacr) = mjd.jac_site(true, true, sid);
-            for c in 0..model.nv {
+            // MuJoCo's rows: linear 0..3, angular 3..6, as ours; its columns moved to ours.
+            let J_mj = Matrix6xX::from_fn(model.nv, |r, c| {
                 let mc = perm_inv(&perm, c);
-                for r in 0..3 {
-                    let (lin, ang) = (jacp[r * model.nv + mc], jacr[r * model.nv + mc]);
-                    assert!(
-                        (J[(r, c)] - lin).abs() < 1e-12,
-                        "{name}: J_lin[{r},{c}] {} vs {lin}",
-                        J[(r, c)]
-                    );
-                    assert!(
-                        (J[(3 + r, c)] - ang).abs() < 1e-12,
-                        "{name}: J_ang[{r},{c}] {} vs {ang}",
-                        J[(3 + r, c)]
-                    );
+                if r < 3 {
+                    jacp[r * model.nv + mc]
+                } else {
+                    jacr[(r - 3) * model.nv + mc]
                 }
-            }
+            });
+            assert_near!(J, J_mj, 1e-12, "{name}: J (rows linear 0..3, angular 3..6)");
         }
     }
 }

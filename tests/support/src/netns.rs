@@ -1,31 +1,35 @@
-//! Run tests that need UDP multicast inside a private network namespace.
+//! Run tests and benchmarks that need UDP multicast inside a private network namespace.
 //!
 //! LCM's `udpm://` provider needs a multicast route, and tests must not send anything onto a
 //! real network. A private network namespace has only its own loopback interface, so a test
 //! inside one can use multicast freely and in isolation (also from tests running in parallel,
 //! each in its own namespace).
 //!
+//! A test starts with [`in_netns!`](crate::in_netns):
+//!
 //! ```no_run
 //! #[test]
 //! fn roundtrip_over_udpm() {
-//!     if !lcm::netns::enter_or_reexec("roundtrip_over_udpm") {
-//!         return; // parent: the test ran in a namespace in a child process and passed
-//!     }
-//!     // Only reached inside the namespace.
-//!     let lcm = lcm::Lcm::new(None).unwrap();
+//!     locoman_test_support::in_netns!();
+//!     // Only reached inside the namespace, where multicast has a route.
+//!     let sock = std::net::UdpSocket::bind("0.0.0.0:0").unwrap();
+//!     sock.connect("239.255.76.67:7667").unwrap();
 //!     // ...
 //! }
 //! ```
 //!
-//! [`enter_or_reexec`] returns `true` when `LOCOMAN_NETNS=1` is set, i.e. when already inside
-//! such a namespace. Otherwise it re-runs the current test binary with
-//! `<test_name> --exact --nocapture --test-threads=1 --include-ignored` under `unshare` and
-//! returns `false` after checking that exactly that one test ran and passed; it panics (failing
-//! the test) if the child failed, matched no test, or `unshare` is missing or not permitted. Pass
-//! the test's full path as libtest names it (`module::name` for tests inside modules).
+//! Inside a namespace (`LOCOMAN_NETNS=1` is set) the macro does nothing. Otherwise it re-runs
+//! the current test binary with `<this test> --exact --nocapture --test-threads=1
+//! --include-ignored` under `unshare`, checks that exactly that one test ran and passed, and
+//! returns from the test; it panics (failing the test) if the child failed, matched no test,
+//! or `unshare` is missing or not permitted. The macro finds the test's libtest path
+//! (`module::name` for tests inside modules) itself, so no test spells its own name.
 //!
-//! The namespace is what this shell recipe makes (run as root, or without root through a user
-//! namespace with `unshare -rn`):
+//! A benchmark program (`harness = false`) calls [`reexec_unless_inside`] first: outside a
+//! namespace it replaces itself with the same program and arguments inside a new one.
+//!
+//! The namespace is what this shell recipe (and `scripts/netns.sh`) makes (run as root, or
+//! without root through a user namespace with `unshare -rn`):
 //!
 //! ```sh
 //! unshare -rn sh -c 'ip link set lo up && ip link set lo multicast on \
@@ -40,6 +44,7 @@
 //! The child may run for at most `LOCOMAN_NETNS_TIMEOUT_SECS` seconds (default 300).
 
 use std::io::Read;
+use std::os::unix::process::CommandExt;
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use std::thread;
@@ -77,20 +82,16 @@ impl Setup {
     }
 }
 
-/// Whether this process runs inside a namespace made for `setup` (by this module or by the
-/// shell recipe in the module docs).
+/// Whether this process runs inside a namespace made for `setup` (by this module, by
+/// `scripts/netns.sh` or by the shell recipe in the module docs).
 pub fn inside(setup: Setup) -> bool {
     std::env::var(ENV_VAR).is_ok_and(|v| v == setup.marker())
 }
 
-/// [`enter_or_reexec_with`] with [`Setup::Multicast`].
-pub fn enter_or_reexec(test_name: &str) -> bool {
-    enter_or_reexec_with(test_name, Setup::Multicast)
-}
-
 /// Returns `true` if already inside a namespace made for `setup`; otherwise runs the test
 /// `test_name` of the current test binary in a new one, asserts that it passed and returns
-/// `false`. See the module docs.
+/// `false`. [`in_netns!`](crate::in_netns) calls it with the test's own name; call it
+/// directly only to run another test than the calling one.
 ///
 /// # Panics
 ///
@@ -225,4 +226,67 @@ fn unshare_flag() -> &'static str {
         // Let the real attempt fail with unshare's own message.
         candidates[0]
     })
+}
+
+/// For a benchmark program: returns at once inside a namespace made for [`Setup::Multicast`];
+/// otherwise replaces this process with the same executable and arguments inside a new one
+/// (so its output and exit status are the benchmark's own).
+///
+/// # Panics
+///
+/// If the process cannot be replaced (`unshare` missing).
+pub fn reexec_unless_inside() {
+    let setup = Setup::Multicast;
+    if inside(setup) {
+        return;
+    }
+    let exe = std::env::current_exe().expect("cannot locate the current executable");
+    let err = Command::new("unshare")
+        .arg(unshare_flag())
+        .arg("--")
+        .arg("sh")
+        .arg("-c")
+        .arg(setup.script())
+        .arg("sh")
+        .arg(&exe)
+        .args(std::env::args_os().skip(1))
+        .env(ENV_VAR, setup.marker())
+        .exec();
+    panic!(
+        "netns: cannot re-run {} under `unshare` ({err}); install util-linux to run it in a \
+         private network namespace",
+        exe.display()
+    );
+}
+
+/// The libtest path of the test whose body holds a function item with type name `item`
+/// (`crate::module::test::here` → `module::test`): what [`in_netns!`](crate::in_netns)
+/// passes to [`enter_or_reexec_with`].
+#[doc(hidden)]
+pub fn test_path(item: &'static str) -> &'static str {
+    let inner = item.rsplit_once("::").map_or(item, |(path, _)| path);
+    inner.split_once("::").map_or(inner, |(_, path)| path)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::test_path;
+
+    #[test]
+    fn the_test_path_drops_the_crate_and_the_marker_item() {
+        assert_eq!(
+            test_path("udpm::raw_roundtrip_over_udpm::here"),
+            "raw_roundtrip_over_udpm"
+        );
+        assert_eq!(test_path("my_crate::tests::inner::here"), "tests::inner");
+    }
+
+    #[test]
+    fn the_macro_names_the_test_it_is_in() {
+        fn here() {}
+        assert_eq!(
+            test_path(std::any::type_name_of_val(&here)),
+            "netns::tests::the_macro_names_the_test_it_is_in"
+        );
+    }
 }

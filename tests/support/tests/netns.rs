@@ -1,6 +1,8 @@
-//! The namespace helper's own failure modes: a failing or missing child test fails the parent.
+//! The namespace helper's own behaviour: a failing or missing child test fails the parent, and
+//! the macro runs its test in a private namespace with the multicast route.
 
-use lcm::netns::{self, Setup};
+use locoman_test_support::in_netns;
+use locoman_test_support::netns::{self, Setup};
 
 #[test]
 fn fails_inside_loopback_only_namespace() {
@@ -25,9 +27,7 @@ fn misspelled_test_name_fails_the_parent() {
 
 #[test]
 fn namespace_is_private_and_has_the_multicast_route() {
-    if !netns::enter_or_reexec("namespace_is_private_and_has_the_multicast_route") {
-        return;
-    }
+    in_netns!();
     let links = std::fs::read_to_string("/proc/net/dev").unwrap();
     let ifaces: Vec<&str> = links
         .lines()
@@ -37,6 +37,16 @@ fn namespace_is_private_and_has_the_multicast_route() {
         .collect();
     assert_eq!(ifaces, ["lo"], "only loopback in a private namespace");
     let sock = std::net::UdpSocket::bind("0.0.0.0:0").unwrap();
-    sock.connect((lcm::DEFAULT_GROUP, lcm::DEFAULT_PORT))
+    sock.connect(("239.255.76.67", 7667))
         .expect("multicast route inside the namespace");
+}
+
+mod inner {
+    #[test]
+    fn a_test_inside_a_module_is_found_by_its_full_path() {
+        locoman_test_support::in_netns!(locoman_test_support::netns::Setup::LoopbackOnly);
+        assert!(locoman_test_support::netns::inside(
+            locoman_test_support::netns::Setup::LoopbackOnly
+        ));
+    }
 }
