@@ -4,15 +4,15 @@
 //! # Modes and the arming sequence
 //!
 //! ```text
-//!            start-up                      watchdog expired (no valid command for
-//!               │                          `watchdog_timeout_us`)
-//!               ▼              ARM                      │
-//!           PASSIVE ─────────────────────► ARMED ───────┴──────► DAMPING
-//!        (no torque)   (needs a valid    (tracks the latest       (τ = −Kd_damp·q̇)
-//!               ▲       command received  command; `enable =         │
-//!               │       within the        false` damps)              │ ARM (same condition)
-//!               │       watchdog time)          ▲                    │
-//!          RESET│                               └────────────────────┘
+//!            start-up                  no valid command for `watchdog_timeout_us`
+//!               │                      (FAULT_WATCHDOG), or a command with
+//!               ▼              ARM     `enable = false` (no fault bit)
+//!           PASSIVE ─────────────────► ARMED ─────────────────────────► DAMPING
+//!        (no torque)   (needs a valid  (applies the latest              (τ = −Kd_damp·q̇;
+//!               ▲       command        command)                          commands are
+//!               │       received within    ▲                             not applied)
+//!               │       the watchdog time) │ ARM (same condition)          │
+//!          RESET│                          └──────────────────────────────┘
 //!               │
 //!            E-STOP ◄── STOP, from any mode (latched; damping or no torque per configuration)
 //! ```
@@ -20,7 +20,15 @@
 //! ARM, STOP and RESET are `estop_t` messages on `LOCOMAN_ESTOP` (`ACTION_ARM`, `ACTION_STOP`,
 //! `ACTION_RESET`). In PASSIVE and DAMPING commands are still checked and counted, so the robot
 //! can be armed as soon as a controller is answering; leaving DAMPING always needs a new ARM,
-//! even when the commands come back.
+//! even when the commands come back or ask to be applied again (`enable = true`).
+//!
+//! ARMED always means "tracking the latest command", so a controller reading
+//! `robot_state_t.mode` sees what the actuators do: the first servo tick in ARMED that finds the
+//! latest command with `enable = false` switches to DAMPING instead of applying it. An ARM that
+//! arrives while the latest command still has `enable = false` arms, and the next command must
+//! have `enable = true` before the next servo tick, or the robot side damps again (a
+//! controller that keeps sending ARM until the state says ARMED, as the LocoMan controller's
+//! stand-up does, gets there one control period later).
 
 use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t};
 use locoman_types::Message;
@@ -282,12 +290,17 @@ impl Runtime {
             .is_some_and(|t| now_us - t <= self.config.watchdog_timeout_us)
     }
 
-    /// One servo tick at time `s.time_us`: the watchdog, then the torque of the current mode,
-    /// soft limits, velocity and torque clamps. Writes the actuator command into `out`.
+    /// One servo tick at time `s.time_us`: the watchdog and the command's `enable`, then the
+    /// torque of the current mode, soft limits, velocity and torque clamps. Writes the actuator
+    /// command into `out`.
     pub fn servo_tick(&mut self, s: &Sensors, out: &mut ActuatorCommand) {
         if self.mode == Mode::Armed && !self.command_fresh(s.time_us) {
             self.mode = Mode::Damping;
             self.faults |= robot_state_t::FAULT_WATCHDOG;
+        }
+        if self.mode == Mode::Armed && !self.command.enable {
+            // Asked for, not a fault: no fault bit, but latched like the watchdog's damping.
+            self.mode = Mode::Damping;
         }
         let actuator_mode = match self.mode {
             Mode::Passive => ActuatorMode::Off,
@@ -296,8 +309,7 @@ impl Runtime {
                 EstopBehavior::Damping => ActuatorMode::Damping,
                 EstopBehavior::TorqueOff => ActuatorMode::Off,
             },
-            Mode::Armed if self.command.enable => ActuatorMode::Track,
-            Mode::Armed => ActuatorMode::Damping,
+            Mode::Armed => ActuatorMode::Track,
         };
         out.mode = actuator_mode;
         match actuator_mode {

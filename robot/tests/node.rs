@@ -298,3 +298,69 @@ fn lockstep_runs_are_bit_identical() {
     assert_eq!(last.commands_accepted, 120);
 }
 
+#[test]
+fn enable_false_reports_damping_and_only_a_new_arm_applies_commands_again() {
+    in_netns!();
+    const DISABLE_AT: i64 = 100;
+    const REARM_AT: i64 = 140;
+    let script = Script {
+        bad: Bad::None,
+        disable_at: Some(DISABLE_AT),
+        rearm_at: Some(REARM_AT),
+    };
+    let out = run_script("udpm://239.255.76.67:7709?ttl=0", script, 1_000_000);
+    let states: Vec<robot_state_t> = out
+        .states
+        .iter()
+        .map(|b| robot_state_t::decode(b).unwrap())
+        .collect();
+    assert_eq!(
+        states.len(),
+        401,
+        "400 periods of 2.5 ms plus the first state"
+    );
+    assert!(states.iter().enumerate().all(|(i, s)| s.seq == i as i64));
+    let armed = robot_state_t::MODE_ARMED;
+    let damping = robot_state_t::MODE_DAMPING;
+    assert_eq!(states[DISABLE_AT as usize].mode, armed);
+    // The answer to state DISABLE_AT has enable = false: its period damps, and every state up
+    // to the re-arming says so, without a fault bit (nothing failed), while the answers with
+    // enable = true are accepted, counted and not applied.
+    let held = &states[DISABLE_AT as usize + 1..=REARM_AT as usize];
+    for s in held {
+        assert_eq!(s.mode, damping, "state {}", s.seq);
+        assert_eq!(
+            s.fault_flags & robot_state_t::FAULT_WATCHDOG,
+            0,
+            "state {}",
+            s.seq
+        );
+    }
+    let first = &held[0];
+    let last = held.last().unwrap();
+    assert_eq!(
+        last.commands_accepted - first.commands_accepted,
+        held.len() as i64 - 1,
+        "commands are still accepted while damping"
+    );
+    let q_moved = last
+        .q
+        .iter()
+        .zip(first.q)
+        .fold(0.0f64, |m, (a, b)| m.max((a - b).abs()));
+    assert!(
+        q_moved < 0.01,
+        "the enabled commands moved the joints by {q_moved} rad while damping"
+    );
+    // The ARM before the answer to REARM_AT: armed again, tracking MOVED_Q.
+    for s in &states[REARM_AT as usize + 1..] {
+        assert_eq!(s.mode, armed, "state {}", s.seq);
+    }
+    let end = states.last().unwrap();
+    assert!(
+        end.q.iter().all(|q| (q - MOVED_Q).abs() < 0.05),
+        "not tracking after the re-arm: q = {:?}",
+        end.q
+    );
+    assert!(out.max_tau < BAD_TAU);
+}

@@ -179,15 +179,69 @@ fn estop_latches_until_reset_and_reset_leaves_passive() {
 }
 
 #[test]
-fn enable_false_damps_while_armed() {
+fn enable_false_reports_damping_without_a_fault_and_only_a_new_arm_resumes() {
     let mut r = Rig::new();
     r.period();
-    let mut c = r.command();
-    c.enable = false;
+    let c = r.command();
     r.send(&c).unwrap();
-    r.safety(estop_t::ACTION_ARM);
+    assert_eq!(r.safety(estop_t::ACTION_ARM), SafetyOutcome::Armed);
+    r.period();
+    assert_eq!(r.act.mode, ActuatorMode::Track);
+    let mut off = r.command();
+    off.enable = false;
+    r.send(&off).unwrap();
+    r.period();
+    assert_eq!(r.rt.mode(), Mode::Damping);
+    assert_eq!(r.act.mode, ActuatorMode::Damping);
+    r.period();
+    assert_eq!(r.state.mode, robot_state_t::MODE_DAMPING);
+    assert_eq!(r.state.fault_flags, 0, "asked for, not a fault");
+    // Commands that ask to be applied again are accepted and counted, not applied.
+    for _ in 0..4 {
+        let c = r.command();
+        r.send(&c).unwrap();
+        r.period();
+        assert_eq!(r.act.mode, ActuatorMode::Damping);
+    }
+    assert_eq!(r.rt.mode(), Mode::Damping);
+    assert_eq!(r.state.commands_accepted, 6);
+    assert_eq!(r.safety(estop_t::ACTION_ARM), SafetyOutcome::Armed);
+    r.period();
+    assert_eq!(r.act.mode, ActuatorMode::Track);
+    assert_eq!(r.rt.mode(), Mode::Armed);
+}
+
+#[test]
+fn enable_false_keeps_passive_and_an_arm_on_it_tracks_only_an_enabled_command_that_follows() {
+    // The controller's pattern: passive commands (enable = false), then an ARM and right
+    // after it the first enabled command.
+    let mut r = Rig::new();
+    r.period();
+    let mut off = r.command();
+    off.enable = false;
+    r.send(&off).unwrap();
+    r.period();
+    assert_eq!(r.rt.mode(), Mode::Passive);
+    assert_eq!(r.act.mode, ActuatorMode::Off);
+    let mut off = r.command();
+    off.enable = false;
+    r.send(&off).unwrap();
+    assert_eq!(r.safety(estop_t::ACTION_ARM), SafetyOutcome::Armed);
+    let on = r.command();
+    r.send(&on).unwrap();
     r.period();
     assert_eq!(r.rt.mode(), Mode::Armed);
+    assert_eq!(r.act.mode, ActuatorMode::Track);
+
+    // Without the enabled command the first servo tick damps instead of tracking.
+    let mut r = Rig::new();
+    r.period();
+    let mut off = r.command();
+    off.enable = false;
+    r.send(&off).unwrap();
+    assert_eq!(r.safety(estop_t::ACTION_ARM), SafetyOutcome::Armed);
+    r.rt.servo_tick(&r.sensors, &mut r.act);
+    assert_eq!(r.rt.mode(), Mode::Damping);
     assert_eq!(r.act.mode, ActuatorMode::Damping);
 }
 
