@@ -8,8 +8,12 @@
 //! member   := TYPE IDENT dims ("," IDENT dims)* ";"
 //! dims     := ("[" (NUMBER | IDENT) "]")*
 //! ```
-//! `//` and `/* */` comments are allowed anywhere; a comment block right before a struct,
-//! member or constant, or on the same line after it, becomes its documentation.
+//! `//` and `/* */` comments are allowed anywhere. As in the official lcm-gen, the comments
+//! since the previous declaration document the next struct, member or constant declaration: a
+//! comment at the end of a line documents the declaration on the *next* line, so `.lcm` files
+//! write each doc before its field. The official generator gives a declaration of several
+//! names (`const int8_t A = 1, B = 2;`) the doc on its first name only; here every name of the
+//! declaration gets it, since each is its own item in Rust.
 
 use crate::ast::{ConstValue, Constant, Dim, Member, Primitive, Span, Struct, TypeRef};
 use crate::GenError;
@@ -27,10 +31,8 @@ struct Token {
     tok: Tok,
     line: usize,
     column: usize,
-    /// Comments on their own lines right before this token.
+    /// The comments between the previous token and this one.
     leading: Vec<String>,
-    /// A comment after this token on the same line.
-    trailing: Vec<String>,
 }
 
 fn tokenize(file: &str, src: &str) -> Result<Vec<Token>, GenError> {
@@ -69,12 +71,7 @@ fn tokenize(file: &str, src: &str) -> Result<Vec<Token>, GenError> {
                 i += 1;
             }
             col = 1; // the newline is consumed by the main loop
-            push_comment(
-                &mut tokens,
-                &mut pending,
-                start_line,
-                clean_line_comment(&text),
-            );
+            push_comment(&mut pending, clean_line_comment(&text));
             continue;
         }
         if c == '/' && chars.get(i + 1) == Some(&'*') {
@@ -99,12 +96,7 @@ fn tokenize(file: &str, src: &str) -> Result<Vec<Token>, GenError> {
                 text.push(chars[i]);
                 i += 1;
             }
-            push_comment(
-                &mut tokens,
-                &mut pending,
-                start_line,
-                clean_block_comment(&text),
-            );
+            push_comment(&mut pending, clean_block_comment(&text));
             continue;
         }
         let tok = if c.is_ascii_alphabetic() || c == '_' {
@@ -154,7 +146,6 @@ fn tokenize(file: &str, src: &str) -> Result<Vec<Token>, GenError> {
             line: start_line,
             column: start_col,
             leading: std::mem::take(&mut pending),
-            trailing: Vec::new(),
         });
     }
     tokens.push(Token {
@@ -162,18 +153,13 @@ fn tokenize(file: &str, src: &str) -> Result<Vec<Token>, GenError> {
         line,
         column: col,
         leading: pending,
-        trailing: Vec::new(),
     });
     Ok(tokens)
 }
 
-fn push_comment(tokens: &mut [Token], pending: &mut Vec<String>, line: usize, text: String) {
-    if text.is_empty() {
-        return;
-    }
-    match tokens.last_mut() {
-        Some(prev) if prev.line == line && pending.is_empty() => prev.trailing.push(text),
-        _ => pending.push(text),
+fn push_comment(pending: &mut Vec<String>, text: String) {
+    if !text.is_empty() {
+        pending.push(text);
     }
 }
 
@@ -302,14 +288,14 @@ impl Parser<'_> {
     }
 
     fn parse_struct(&mut self, package: &str, struct_tok: Token) -> Result<Struct, GenError> {
-        let (name, name_tok) = self.expect_simple_ident("a struct name")?;
-        let open = self.expect_punct('{')?;
+        let (name, _) = self.expect_simple_ident("a struct name")?;
+        self.expect_punct('{')?;
         let mut s = Struct {
             package: package.to_string(),
             name,
             members: Vec::new(),
             constants: Vec::new(),
-            doc: join_doc(&[&struct_tok.leading, &name_tok.trailing, &open.trailing]),
+            doc: join_doc(&struct_tok.leading),
             span: self.span_of(&struct_tok),
         };
         loop {
@@ -387,7 +373,7 @@ impl Parser<'_> {
             match sep.tok {
                 Tok::Punct(',') => continue,
                 Tok::Punct(';') => {
-                    let doc = join_doc(&[&const_tok.leading, &sep.trailing]);
+                    let doc = join_doc(&const_tok.leading);
                     for (name, value, text, name_tok) in decls {
                         s.constants.push(Constant {
                             name,
@@ -494,7 +480,7 @@ impl Parser<'_> {
             match sep.tok {
                 Tok::Punct(',') => continue,
                 Tok::Punct(';') => {
-                    let doc = join_doc(&[&ty_tok.leading, &sep.trailing]);
+                    let doc = join_doc(&ty_tok.leading);
                     for m in &mut s.members[first..] {
                         m.doc.clone_from(&doc);
                     }
@@ -520,15 +506,11 @@ fn describe(t: &Tok) -> String {
     }
 }
 
-fn join_doc(parts: &[&Vec<String>]) -> Option<String> {
-    let all: Vec<&str> = parts
-        .iter()
-        .flat_map(|p| p.iter().map(String::as_str))
-        .collect();
-    if all.is_empty() {
+fn join_doc(comments: &[String]) -> Option<String> {
+    if comments.is_empty() {
         None
     } else {
-        Some(all.join("\n"))
+        Some(comments.join("\n"))
     }
 }
 
@@ -605,17 +587,40 @@ mod tests {
     #[test]
     fn parses_members_dims_consts_and_docs() {
         let src = "package p.q;\n// A doc\nstruct a_t {\n  const int8_t X = 0x7f, Y = -3;\n  \
-                   int32_t n; // count\n  double m[n][3], z;\n  other_t o;\n  r.s_t t;\n}\n";
+                   // count\n  int32_t n;\n  double m[n][3], z;\n  other_t o;\n  r.s_t t;\n}\n";
         let s = &parse_str("t.lcm", src).unwrap()[0];
         assert_eq!(s.full_name(), "p.q.a_t");
         assert_eq!(s.doc.as_deref(), Some("A doc"));
         assert_eq!(s.constants[0].value, ConstValue::Int(127));
         assert_eq!(s.constants[1].value, ConstValue::Int(-3));
         assert_eq!(s.members[0].doc.as_deref(), Some("count"));
+        assert_eq!(s.members[1].doc, None);
         assert_eq!(s.members[1].dims.len(), 2);
         assert!(s.members[2].dims.is_empty());
         assert_eq!(s.members[3].ty, TypeRef::Struct("p.q.other_t".into()));
         assert_eq!(s.members[4].ty, TypeRef::Struct("r.s_t".into()));
+    }
+
+    #[test]
+    fn a_comment_documents_the_next_declaration_as_the_official_lcm_gen_does() {
+        let src = "/** S */ struct a_t { // first\n  int64_t utime; // of utime's successor\n  \
+                   /* two */\n  // lines\n  double a[2], b;\n  const int8_t K = 1, L = 2; // to c\n  \
+                   int8_t c;\n  int8_t d; // dropped: nothing follows\n}\n";
+        let s = &parse_str("t.lcm", src).unwrap()[0];
+        assert_eq!(s.doc.as_deref(), Some("S"));
+        let docs: Vec<Option<&str>> = s.members.iter().map(|m| m.doc.as_deref()).collect();
+        assert_eq!(
+            docs,
+            [
+                Some("first"),
+                Some("of utime's successor\ntwo\nlines"),
+                Some("of utime's successor\ntwo\nlines"),
+                Some("to c"),
+                None
+            ]
+        );
+        assert_eq!(s.constants[0].doc, None);
+        assert_eq!(s.constants[1].doc, None);
     }
 
     #[test]
