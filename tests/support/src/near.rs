@@ -251,10 +251,7 @@ fn row_text<T: Entries + ?Sized>(m: &T) -> String {
             .join(", ")
     };
     if cols == 1 {
-        format!(
-            "[{}]",
-            (0..rows).map(|r| row(r)).collect::<Vec<_>>().join(", ")
-        )
+        format!("[{}]", (0..rows).map(&row).collect::<Vec<_>>().join(", "))
     } else {
         (0..rows)
             .map(|r| format!("[{}]", row(r)))
