@@ -106,16 +106,12 @@ fn signal_ends_the_controller_cleanly(signal: &str, url: &str) {
 
 #[test]
 fn sigint_ends_the_controller_with_status_0() {
-    if !lcm::netns::enter_or_reexec("sigint_ends_the_controller_with_status_0") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     signal_ends_the_controller_cleanly("-INT", "udpm://239.255.76.67:7744?ttl=0");
 }
 
 #[test]
 fn sigterm_ends_the_controller_with_status_0() {
-    if !lcm::netns::enter_or_reexec("sigterm_ends_the_controller_with_status_0") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     signal_ends_the_controller_cleanly("-TERM", "udpm://239.255.76.67:7745?ttl=0");
 }

@@ -63,9 +63,7 @@ fn a_signal_during_handle_timeout_on_memq_is_not_an_error() {
 
 #[test]
 fn a_signal_during_handle_timeout_on_udpm_is_not_an_error() {
-    if !lcm::netns::enter_or_reexec("a_signal_during_handle_timeout_on_udpm_is_not_an_error") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     signal_during_wait_is_nothing_handled(
         &Lcm::new(Some("udpm://239.255.76.67:7690?ttl=0")).unwrap(),
     );

@@ -145,16 +145,12 @@ fn signal_ends_the_sim_after_damping(signal: &str, url: &str) {
 
 #[test]
 fn sigint_latches_a_stop_damps_and_exits_cleanly() {
-    if !lcm::netns::enter_or_reexec("sigint_latches_a_stop_damps_and_exits_cleanly") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     signal_ends_the_sim_after_damping("-INT", "udpm://239.255.76.67:7742?ttl=0");
 }
 
 #[test]
 fn sigterm_latches_a_stop_damps_and_exits_cleanly() {
-    if !lcm::netns::enter_or_reexec("sigterm_latches_a_stop_damps_and_exits_cleanly") {
-        return;
-    }
+    locoman_test_support::in_netns!();
     signal_ends_the_sim_after_damping("-TERM", "udpm://239.255.76.67:7743?ttl=0");
 }
