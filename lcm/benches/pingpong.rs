@@ -1256,8 +1256,6 @@ fn responder(kind: ResponderKind, idle_ms: u64, max: u64) -> Result<ExitCode> {
 // ------------------------------------------------------------------------------------------
 
 fn main() -> ExitCode {
-    // Passed on unchanged when the bench re-executes itself in a network namespace.
-    let raw: Vec<String> = std::env::args().skip(1).collect();
     let args = Args::parse();
     if let Some(kind) = args.responder {
         return match responder(kind, args.idle_ms, args.max) {
