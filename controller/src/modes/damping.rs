@@ -2,7 +2,12 @@
 //! stance request stands the robot up again; [`DampingReason`] says which check, and its text
 //! is the status's `last_error`.
 
-use locoman_types::locoman::{joint_command_t, robot_state_t};
+use locoman_types::locoman::joint_command_t;
+use locoman_types::modes::{FsmId, ModeId};
+
+use super::{
+    passive_traits, stand_up_first, ModeHooks, Request, Step, TaskStack, TickContext, Traits,
+};
 
 /// Why the controller damps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -47,9 +52,24 @@ pub struct Damping {
     pub reason: DampingReason,
 }
 
-impl Damping {
-    /// The disabled command answering `state`.
-    pub fn run(&mut self, state: &robot_state_t, cmd: &mut joint_command_t) {
-        crate::passive_command(state, cmd);
+impl ModeHooks for Damping {
+    fn traits(&self) -> Traits {
+        passive_traits(FsmId::Damping)
+    }
+
+    /// A stance request stands the robot up again.
+    fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request {
+        stand_up_first(req, ctx)
+    }
+
+    /// The disabled command answering the state.
+    fn run(
+        &mut self,
+        ctx: &mut TickContext<'_>,
+        cmd: &mut joint_command_t,
+        _: &mut TaskStack,
+    ) -> Step {
+        crate::passive_command(ctx.state, cmd);
+        Step::joints()
     }
 }

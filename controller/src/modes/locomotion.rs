@@ -9,12 +9,13 @@
 use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{Rotation3, Vector3};
 
-use super::{Drive, Mode, Request, Stance, Step, TaskStack, TickContext, Traits};
+use super::{Drive, Mode, ModeHooks, Request, Stance, Step, TaskStack, TickContext, Traits};
 use crate::config::ControllerConfig;
 use crate::estimation::EstimatorKind;
 use crate::gait::{
     raibert_foothold, swing_reference, CommandShaper, Event, GaitScheduler, LegPhase,
 };
+use locoman_types::locoman::joint_command_t;
 
 /// Trotting.
 #[derive(Debug, Clone, PartialEq)]
@@ -55,11 +56,24 @@ impl Locomotion {
         }
     }
 
-    pub(super) fn contact_plan(&self) -> [f64; 4] {
+    fn stop(&mut self) {
+        if !self.stopping {
+            self.stopping = true;
+            self.gait.request_stop();
+        }
+    }
+}
+
+impl ModeHooks for Locomotion {
+    fn traits(&self) -> Traits {
+        Locomotion::TRAITS
+    }
+
+    fn contact_plan(&self) -> [f64; 4] {
         std::array::from_fn(|k| self.gait.contact_plan(k))
     }
 
-    pub(super) fn request(&mut self, req: ModeId) -> Request {
+    fn request(&mut self, req: ModeId, _: &TickContext<'_>) -> Request {
         match req {
             ModeId::Locomotion => Request::Done,
             // Stance follows in `finish` once the gait has stopped.
@@ -70,14 +84,12 @@ impl Locomotion {
         }
     }
 
-    fn stop(&mut self) {
-        if !self.stopping {
-            self.stopping = true;
-            self.gait.request_stop();
-        }
-    }
-
-    pub(super) fn run(&mut self, ctx: &mut TickContext<'_>, tasks: &mut TaskStack) -> Step {
+    fn run(
+        &mut self,
+        ctx: &mut TickContext<'_>,
+        _: &mut joint_command_t,
+        tasks: &mut TaskStack,
+    ) -> Step {
         let (cfg, dt, est, legs) = (ctx.cfg, ctx.dt, ctx.estimate, ctx.legs);
         let R = est.orientation;
         let yaw = est.orientation.euler_angles().2;
@@ -169,7 +181,7 @@ impl Locomotion {
     }
 
     /// Stance once the gait has stopped after a stance request.
-    pub(super) fn finish(&mut self, ctx: &TickContext<'_>) -> Option<Mode> {
+    fn finish(&mut self, ctx: &mut TickContext<'_>, _: &mut joint_command_t) -> Option<Mode> {
         (self.stopping && !self.gait.is_stepping()).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }
 }

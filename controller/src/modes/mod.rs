@@ -157,16 +157,87 @@ pub struct Traits {
     pub arms_on_entry: bool,
 }
 
-/// The state machine's state: one mode struct per state.
-// Held by value: boxing the stand-up would allocate at every transition into it.
-#[allow(clippy::large_enum_variant)]
-#[derive(Debug, Clone, PartialEq)]
-pub enum Mode {
-    Passive(Passive),
-    StandUp(StandUp),
-    Stance(Stance),
-    Locomotion(Locomotion),
-    Damping(Damping),
+/// What a mode does: Cheetah-Software's `FSM_State` hooks. Each mode struct implements them
+/// in its own file, overriding what it does and keeping the defaults (no such behaviour) for
+/// the rest; [`Mode`] dispatches to them by `match` (static calls, no trait objects).
+trait ModeHooks {
+    /// The mode's fixed facts.
+    fn traits(&self) -> Traits;
+
+    /// Whether the mode restarts its estimator's world frame this tick (before it runs).
+    fn restarts_estimator(&self) -> bool {
+        false
+    }
+
+    /// How much each foot is expected in contact, 0..1 (for the contact estimate).
+    fn contact_plan(&self) -> [f64; 4] {
+        [1.0; 4]
+    }
+
+    /// Whether to send an ARM with this tick's command.
+    fn wants_arm(&self, _state: &robot_state_t) -> bool {
+        false
+    }
+
+    /// Whether the robot side may still report not armed (just after the ARM).
+    fn in_arm_grace(&self, _cfg: &ControllerConfig) -> bool {
+        false
+    }
+
+    /// How far the mode's phased transition is, 1 when it has none running.
+    fn transition_progress(&self) -> f64 {
+        1.0
+    }
+
+    /// An operator asks for `req` (never [`ModeId::Passive`]: [`Mode::request`] handles it).
+    fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request;
+
+    /// One bounded step: the joint command (into `cmd`) or the WBIC's tasks (into `tasks`).
+    fn run(
+        &mut self,
+        ctx: &mut TickContext<'_>,
+        cmd: &mut joint_command_t,
+        tasks: &mut TaskStack,
+    ) -> Step;
+
+    /// After the WBIC has filled `cmd`: the mode's last word on it, and the mode to continue
+    /// in.
+    fn finish(&mut self, _ctx: &mut TickContext<'_>, _cmd: &mut joint_command_t) -> Option<Mode> {
+        None
+    }
+}
+
+/// [`Mode`] and its dispatch, from one list of the mode structs: a new mode is one more entry
+/// here (and its file).
+macro_rules! modes {
+    ($($(#[$doc:meta])* $variant:ident,)*) => {
+        /// The state machine's state: one mode struct per state.
+        // Held by value: boxing the stand-up would allocate at every transition into it.
+        #[allow(clippy::large_enum_variant)]
+        #[derive(Debug, Clone, PartialEq)]
+        pub enum Mode {
+            $($(#[$doc])* $variant($variant),)*
+        }
+
+        /// Calls a [`ModeHooks`] method of whichever mode `$mode` holds.
+        macro_rules! dispatch {
+            ($mode:expr, $m:ident => $call:expr) => {
+                match $mode {
+                    $(Mode::$variant($m) => $call,)*
+                }
+            };
+        }
+    };
+}
+
+modes! {
+    /// No torque: the robot side damps (or stays passive).
+    Passive,
+    StandUp,
+    Stance,
+    Locomotion,
+    /// A safety check failed; commands are disabled until a new stance request.
+    Damping,
 }
 
 impl Mode {
@@ -176,13 +247,7 @@ impl Mode {
     }
 
     pub fn traits(&self) -> Traits {
-        match self {
-            Mode::Passive(_) => passive_traits(FsmId::Passive),
-            Mode::StandUp(_) => StandUp::TRAITS,
-            Mode::Stance(_) => Stance::TRAITS,
-            Mode::Locomotion(_) => Locomotion::TRAITS,
-            Mode::Damping(_) => passive_traits(FsmId::Damping),
-        }
+        dispatch!(self, m => m.traits())
     }
 
     /// The state's `controller_status_t.FSM_*` code.
@@ -192,61 +257,38 @@ impl Mode {
 
     /// Whether the mode restarts its estimator's world frame this tick (before it runs).
     pub fn restarts_estimator(&self) -> bool {
-        match self {
-            Mode::StandUp(s) => s.restarts_estimator(),
-            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => false,
-        }
+        dispatch!(self, m => m.restarts_estimator())
     }
 
     /// How much each foot is expected in contact, 0..1 (for the contact estimate).
     pub fn contact_plan(&self) -> [f64; 4] {
-        match self {
-            Mode::Locomotion(l) => l.contact_plan(),
-            Mode::Passive(_) | Mode::StandUp(_) | Mode::Stance(_) | Mode::Damping(_) => [1.0; 4],
-        }
+        dispatch!(self, m => m.contact_plan())
     }
 
     /// Whether to send an ARM with this tick's command (the robot side takes one only once it
     /// has accepted a command, so a mode that needs it armed repeats it).
     pub fn wants_arm(&self, state: &robot_state_t) -> bool {
-        match self {
-            Mode::StandUp(_) => state.mode != robot_state_t::MODE_ARMED,
-            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => false,
-        }
+        dispatch!(self, m => m.wants_arm(state))
     }
 
     /// Whether the robot side may still report not armed (just after the ARM).
     pub fn in_arm_grace(&self, cfg: &ControllerConfig) -> bool {
-        match self {
-            Mode::StandUp(s) => s.in_arm_grace(cfg),
-            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => false,
-        }
+        dispatch!(self, m => m.in_arm_grace(cfg))
     }
 
     /// `controller_status_t.transition_progress`: how far the mode's phased transition is,
     /// 1 when it has none running.
     pub fn transition_progress(&self) -> f64 {
-        match self {
-            Mode::StandUp(s) => s.transition_progress(),
-            Mode::Passive(_) | Mode::Stance(_) | Mode::Locomotion(_) | Mode::Damping(_) => 1.0,
-        }
+        dispatch!(self, m => m.transition_progress())
     }
 
-    /// An operator asks for `req` (Cheetah's check-transition).
+    /// An operator asks for `req` (Cheetah's check-transition). Passive is granted from every
+    /// mode at once.
     pub fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request {
         if req == ModeId::Passive {
             return Request::Enter(Mode::Passive(Passive), true);
         }
-        match self {
-            // Stand up first; a locomotion request stays pending until stance.
-            Mode::Passive(_) | Mode::Damping(_) => Request::Enter(
-                Mode::StandUp(StandUp::enter(ctx.cfg, ctx.state)),
-                req == ModeId::Stance,
-            ),
-            Mode::StandUp(_) => Request::Wait,
-            Mode::Stance(s) => s.request(req, ctx),
-            Mode::Locomotion(l) => l.request(req),
-        }
+        dispatch!(self, m => m.request(req, ctx))
     }
 
     /// One tick: the joint command (into `cmd`) or the WBIC's tasks (into `tasks`).
@@ -256,33 +298,23 @@ impl Mode {
         cmd: &mut joint_command_t,
         tasks: &mut TaskStack,
     ) -> Step {
-        match self {
-            Mode::Passive(p) => {
-                p.run(ctx.state, cmd);
-                Step::joints()
-            }
-            Mode::Damping(d) => {
-                d.run(ctx.state, cmd);
-                Step::joints()
-            }
-            Mode::StandUp(s) => s.run(ctx, cmd),
-            Mode::Stance(s) => s.run(ctx, tasks),
-            Mode::Locomotion(l) => l.run(ctx, tasks),
-        }
+        dispatch!(self, m => m.run(ctx, cmd, tasks))
     }
 
     /// After the WBIC has filled `cmd`: the mode's last word on it, and the mode to continue
     /// in.
     pub fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
-        match self {
-            Mode::Stance(s) => {
-                s.finish(ctx, cmd);
-                None
-            }
-            Mode::Locomotion(l) => l.finish(ctx),
-            Mode::Passive(_) | Mode::StandUp(_) | Mode::Damping(_) => None,
-        }
+        dispatch!(self, m => m.finish(ctx, cmd))
     }
+}
+
+/// From PASSIVE or DAMPING every request but passive stands the robot up first; a locomotion
+/// request stays pending until stance.
+fn stand_up_first(req: ModeId, ctx: &TickContext<'_>) -> Request {
+    Request::Enter(
+        Mode::StandUp(StandUp::enter(ctx.cfg, ctx.state)),
+        req == ModeId::Stance,
+    )
 }
 
 /// PASSIVE and DAMPING: no torque, no estimate.

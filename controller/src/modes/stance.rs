@@ -11,7 +11,8 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::stand_up::rise_command;
 use super::{
-    Drive, Locomotion, Mode, Phase, Phases, Request, Step, TaskStack, TickContext, Traits,
+    Drive, Locomotion, Mode, ModeHooks, Phase, Phases, Request, Step, TaskStack, TickContext,
+    Traits,
 };
 use crate::estimation::EstimatorKind;
 
@@ -69,8 +70,14 @@ impl Stance {
             home_yaw: y,
         }
     }
+}
 
-    pub(super) fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request {
+impl ModeHooks for Stance {
+    fn traits(&self) -> Traits {
+        Stance::TRAITS
+    }
+
+    fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request {
         match req {
             ModeId::Locomotion if self.phases.finished() => Request::Enter(
                 Mode::Locomotion(Locomotion::enter(ctx.cfg, self.p_des, self.rpy_des.z)),
@@ -81,7 +88,12 @@ impl Stance {
         }
     }
 
-    pub(super) fn run(&mut self, ctx: &mut TickContext<'_>, tasks: &mut TaskStack) -> Step {
+    fn run(
+        &mut self,
+        ctx: &mut TickContext<'_>,
+        _: &mut joint_command_t,
+        tasks: &mut TaskStack,
+    ) -> Step {
         let dt = ctx.dt;
         self.phases.advance(dt);
         let f = &ctx.cfg.fsm;
@@ -120,9 +132,9 @@ impl Stance {
     }
 
     /// The hand-over: `cmd = (1 − α)·stand-up + α·WBIC`, α rising over `fsm.blend_time`.
-    pub(super) fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) {
+    fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
         if !self.from_stand_up || self.phases.finished() {
-            return;
+            return None;
         }
         let alpha = self.phases.progress_of(HandOver);
         let mut stand_up = cmd.clone();
@@ -136,6 +148,7 @@ impl Stance {
             &mut stand_up,
         );
         blend(&stand_up, alpha, cmd);
+        None
     }
 }
 

@@ -17,7 +17,8 @@ use nalgebra::Vector3;
 
 use super::righting::{tilt, Progress, Righting};
 use super::{
-    imu_orientation, DampingReason, Mode, Phase, Phases, Posture, Stance, Step, TickContext, Traits,
+    imu_orientation, DampingReason, Mode, ModeHooks, Phase, Phases, Posture, Request, Stance, Step,
+    TaskStack, TickContext, Traits,
 };
 use crate::config::ControllerConfig;
 use crate::estimation::EstimatorKind;
@@ -76,21 +77,43 @@ impl StandUp {
     pub fn is_righting(&self) -> bool {
         self.righting.is_some()
     }
+}
+
+impl ModeHooks for StandUp {
+    fn traits(&self) -> Traits {
+        StandUp::TRAITS
+    }
 
     /// The estimator's world frame starts once the pose is held.
-    pub(super) fn restarts_estimator(&self) -> bool {
+    fn restarts_estimator(&self) -> bool {
         self.phases.finished()
     }
 
-    pub(super) fn in_arm_grace(&self, cfg: &ControllerConfig) -> bool {
+    /// The robot side takes an ARM only once it has accepted a command, so the stand-up
+    /// repeats it until the state says ARMED.
+    fn wants_arm(&self, state: &robot_state_t) -> bool {
+        state.mode != robot_state_t::MODE_ARMED
+    }
+
+    fn in_arm_grace(&self, cfg: &ControllerConfig) -> bool {
         self.ticks < cfg.fsm.arm_grace_ticks
     }
 
-    pub(super) fn transition_progress(&self) -> f64 {
+    fn transition_progress(&self) -> f64 {
         self.phases.progress()
     }
 
-    pub(super) fn run(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Step {
+    /// A request waits until the robot stands (a locomotion request is served from stance).
+    fn request(&mut self, _: ModeId, _: &TickContext<'_>) -> Request {
+        Request::Wait
+    }
+
+    fn run(
+        &mut self,
+        ctx: &mut TickContext<'_>,
+        cmd: &mut joint_command_t,
+        _: &mut TaskStack,
+    ) -> Step {
         let (cfg, state) = (ctx.cfg, ctx.state);
         self.ticks = self.ticks.saturating_add(1);
         let quat = imu_orientation(state);
