@@ -124,7 +124,7 @@ mod tests {
         k.update(&q1, &qd);
         for f in 0..4 {
             let fd = (k.foot_position[f] - p0[f]) / h;
-            assert!((fd - v0[f]).amax() < 1e-5, "foot {f}: {fd} vs {}", v0[f]);
+            locoman_test_support::assert_near!(fd, v0[f], 1e-5, "foot {f}");
         }
         // Stand pose: feet below the hips, about 0.26 m down.
         assert!(p0[0].z < -0.2 && p0[0].x > 0.1 && p0[0].y < 0.0);

@@ -643,7 +643,7 @@ mod tests {
             three,
         ));
         assert_eq!(est.status(), EstimateStatus::Fresh);
-        assert!((solved.position - (p1 - p0)).norm() < 1e-12);
+        locoman_test_support::assert_near!(solved.position, p1 - p0, 1e-12);
 
         let v = Vector3::new(0.0, 0.2, 0.0);
         let two = [1.0, 0.0, 1.0, 0.0];
@@ -665,7 +665,11 @@ mod tests {
         assert_eq!(held.position, solved.position);
         assert_eq!(held.orientation, solved.orientation);
         // Velocity still comes from the two stance feet, in the held orientation.
-        assert!((held.velocity - solved.orientation * (R2.inverse() * v)).norm() < 1e-12);
+        locoman_test_support::assert_near!(
+            held.velocity,
+            solved.orientation * (R2.inverse() * v),
+            1e-12
+        );
         // Lost anchors stay lost; with three feet down again the estimator resumes from the
         // held pose.
         assert_eq!(est.anchored(), [true, false, true, false]);
@@ -680,7 +684,7 @@ mod tests {
         assert_eq!(est.anchored(), [true; 4]);
         let resumed = *est.update(&down);
         assert_eq!(est.status(), EstimateStatus::Fresh);
-        assert!((resumed.position - held.position).norm() < 1e-12);
+        locoman_test_support::assert_near!(resumed.position, held.position, 1e-12);
     }
 
     #[test]

@@ -330,7 +330,7 @@ mod tests {
         let mut x = b;
         mass.solve_in_place(x.as_mut_slice());
         let expected = a.cholesky().unwrap().solve(&b);
-        assert!((x - expected).amax() < 1e-12, "{}", (x - expected).amax());
+        locoman_test_support::assert_near!(x, expected, 1e-12);
         assert!(!mass.factor(&(-a)));
     }
 
@@ -339,10 +339,10 @@ mod tests {
         let m = sample::<3>(1);
         let mut p = SMatrix::<f64, NV, 3>::zeros();
         assert_eq!(pinv3(&m, 3, TOL, &mut p), 3);
-        assert!((m * p * m - m).amax() < 1e-12);
-        assert!((p * m * p - p).amax() < 1e-12);
+        locoman_test_support::assert_near!(m * p * m, m, 1e-12);
+        locoman_test_support::assert_near!(p * m * p, p, 1e-12);
         let mp = m * p;
-        assert!((mp - mp.transpose()).amax() < 1e-12);
+        locoman_test_support::assert_near!(mp, mp.transpose(), 1e-12);
     }
 
     #[test]
@@ -355,7 +355,7 @@ mod tests {
         }
         let mut p = SMatrix::<f64, NV, 12>::zeros();
         assert_eq!(pinv12(&m, 12, TOL, &mut p), 10);
-        assert!((m * p * m - m).amax() < 1e-10);
+        locoman_test_support::assert_near!(m * p * m, m, 1e-10);
     }
 
     #[test]
@@ -369,7 +369,7 @@ mod tests {
             SMatrix::<f64, NV, 3>::zeros(),
         );
         assert_eq!(dyn_pinv3(&m, 3, &mass, TOL, &mut ait, &mut d), 3);
-        assert!((m * d - SMatrix::<f64, 3, 3>::identity()).amax() < 1e-10);
+        locoman_test_support::assert_near!(m * d, SMatrix::<f64, 3, 3>::identity(), 1e-10);
         let consistency = d.transpose() * a * (MatN::identity() - d * m);
         assert!(consistency.amax() < 1e-9, "{}", consistency.amax());
     }
