@@ -88,6 +88,22 @@ fn imu_orientation(state: &robot_state_t) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
 }
 
+/// The modes' view of a tick ([`Controller::context`]) from the controller's own fields:
+/// taken where a hook is called, so that it borrows only what the hook sees.
+macro_rules! tick_context {
+    ($controller:ident, $state:expr, $dt:expr) => {
+        Controller::context(
+            &$controller.cfg,
+            $state,
+            $dt,
+            &$controller.legs,
+            &$controller.estimators,
+            &$controller.user,
+            &mut $controller.posture,
+        )
+    };
+}
+
 impl Controller {
     /// A controller for LocoMan with `cfg` (already validated by its loader; validated again).
     pub fn new(desc: &Description, cfg: ControllerConfig) -> Result<Controller, SetupError> {
@@ -376,15 +392,7 @@ impl Controller {
         let Some(req) = self.pending else {
             return;
         };
-        let ctx = Self::context(
-            &self.cfg,
-            state,
-            dt,
-            &self.legs,
-            &self.estimators,
-            &self.user,
-            &mut self.posture,
-        );
+        let ctx = tick_context!(self, state, dt);
         match self.mode.request(req, &ctx) {
             Request::Done => self.pending = None,
             Request::Wait => {}
@@ -407,15 +415,7 @@ impl Controller {
             }
         }
         self.tasks.clear();
-        let mut ctx = Self::context(
-            &self.cfg,
-            state,
-            dt,
-            &self.legs,
-            &self.estimators,
-            &self.user,
-            &mut self.posture,
-        );
+        let mut ctx = tick_context!(self, state, dt);
         let step = self
             .mode
             .run(&mut ctx, &mut self.out.command, &mut self.tasks);
@@ -448,15 +448,7 @@ impl Controller {
                     crate::passive_command(state, &mut self.out.command);
                     return;
                 }
-                let mut ctx = Self::context(
-                    &self.cfg,
-                    state,
-                    dt,
-                    &self.legs,
-                    &self.estimators,
-                    &self.user,
-                    &mut self.posture,
-                );
+                let mut ctx = tick_context!(self, state, dt);
                 if let Some(mode) = self.mode.finish(&mut ctx, &mut self.out.command) {
                     next = Some(mode);
                 }

@@ -5,9 +5,7 @@
 use locoman_types::locoman::joint_command_t;
 use locoman_types::modes::{FsmId, ModeId};
 
-use super::{
-    passive_traits, stand_up_first, ModeHooks, Request, Step, TaskStack, TickContext, Traits,
-};
+use super::{passive_traits, ModeHooks, Passive, Request, Step, TaskStack, TickContext, Traits};
 
 /// Why the controller damps.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,19 +55,18 @@ impl ModeHooks for Damping {
         passive_traits(FsmId::Damping)
     }
 
-    /// A stance request stands the robot up again.
+    /// As from PASSIVE: a stance request stands the robot up again.
     fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request {
-        stand_up_first(req, ctx)
+        Passive.request(req, ctx)
     }
 
-    /// The disabled command answering the state.
+    /// The disabled command of PASSIVE.
     fn run(
         &mut self,
         ctx: &mut TickContext<'_>,
         cmd: &mut joint_command_t,
-        _: &mut TaskStack,
+        tasks: &mut TaskStack,
     ) -> Step {
-        crate::passive_command(ctx.state, cmd);
-        Step::joints()
+        Passive.run(ctx, cmd, tasks)
     }
 }
