@@ -15,7 +15,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use locoman_controller::wbic::{
-    ContactQp, Task, TaskKind, TaskTarget, Wbic, WbicConfig, WbicInput,
+    ContactQp, Task, TaskKind, TaskTarget, Wbic, WbicConfig, WbicInput, FRAME_NAMES,
 };
 use locoman_description::Description;
 use locoman_model::{frame_jacobian, update, Data, Model, TaskFrames};
@@ -142,16 +142,7 @@ fn main() {
     // Dynamics alone: the model update and the seven task frames' Jacobians and J̇q̇.
     let model = Model::new(&desc);
     let mut data = Data::new(&model);
-    let names = [
-        "trunk",
-        "FR_foot",
-        "FL_foot",
-        "RR_foot",
-        "RL_foot",
-        "FR_gripper",
-        "FL_gripper",
-    ];
-    let mut frames = TaskFrames::new(&model, &names).unwrap();
+    let mut frames = TaskFrames::new(&model, &FRAME_NAMES).unwrap();
     let s = time_calls(calls, |i| {
         let (q, v) = &states[i % STATES];
         update(&model, &mut data, q, v);
@@ -223,7 +214,7 @@ fn main() {
             let a_ff = Matrix6::from_fn(|r, c| d.mass_matrix[(r, c)]);
             let mut jt_f = SMatrix::<f64, 6, 12>::zeros();
             for leg in 0..4 {
-                let f = wbic.model().frame(names[1 + leg]).unwrap();
+                let f = wbic.model().frame(FRAME_NAMES[1 + leg]).unwrap();
                 frame_jacobian(wbic.model(), d, f, &mut jac);
                 for a in 0..3 {
                     for r in 0..6 {

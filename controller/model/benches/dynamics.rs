@@ -29,14 +29,7 @@ use locoman_test_support::stats::Summary;
 use rand::rngs::StdRng;
 use rand::{Rng, SeedableRng};
 
-const TASK_FRAMES: [&str; 6] = [
-    "FR_foot",
-    "FL_foot",
-    "RR_foot",
-    "RL_foot",
-    "FR_gripper",
-    "FL_gripper",
-];
+const TASK_FRAMES: [&str; 6] = locoman_description::END_EFFECTOR_FRAMES;
 const STATES: usize = 64;
 
 /// States near standing: base 0.3 m up, tilted at most 0.3 rad, moderate velocities.

@@ -65,14 +65,7 @@ fn dynamics_prints_consistent_json() {
     // Standing still: b + g = g, and the vertical base force is the weight.
     assert_eq!(j["bias"], j["gravity"]);
     assert!((j["gravity"][2].as_f64().unwrap() - mass * 9.81).abs() < 1e-9);
-    for f in [
-        "FR_foot",
-        "FL_foot",
-        "RR_foot",
-        "RL_foot",
-        "FR_gripper",
-        "FL_gripper",
-    ] {
+    for f in locoman_description::END_EFFECTOR_FRAMES {
         let jac = j["frames"][f]["jacobian"].as_array().unwrap();
         assert_eq!(jac.len(), 6, "{f}");
         assert_eq!(j["frames"][f]["position"].as_array().unwrap().len(), 3);

@@ -17,14 +17,7 @@ use nalgebra::{Matrix3, Matrix6xX, Vector3};
 use rand::rngs::StdRng;
 use rand::SeedableRng;
 
-const TASK_FRAMES: [&str; 6] = [
-    "FR_foot",
-    "FL_foot",
-    "RR_foot",
-    "RL_foot",
-    "FR_gripper",
-    "FL_gripper",
-];
+const TASK_FRAMES: [&str; 6] = locoman_description::END_EFFECTOR_FRAMES;
 
 /// The rotation vector of a small rotation R, from its skew part: exact to O(θ³), where the
 /// general log map (through acos of the trace) loses half the digits at θ ≈ 1e-6.

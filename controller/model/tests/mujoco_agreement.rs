@@ -138,14 +138,15 @@ fn frame_positions_and_jacobians_agree_with_mujoco() {
     let (desc, model, mj) = setup();
     let mut data = Data::new(&model);
     let mut mjd = MjData::new(&mj);
+    let e = locoman_description::END_EFFECTOR_FRAMES;
     let frames = [
-        "FR_foot",
-        "FL_foot",
-        "RR_foot",
-        "RL_foot",
-        "FR_gripper",
-        "FL_gripper",
-        "trunk",
+        e[0],
+        e[1],
+        e[2],
+        e[3],
+        e[4],
+        e[5],
+        locoman_description::TRUNK_FRAME,
     ];
     let mut J = Matrix6xX::zeros(model.nv);
     let perm = dof_permutation(&desc);

@@ -13,18 +13,7 @@ static GLOBAL: alloc_count::Counting = alloc_count::Counting;
 fn a_full_model_update_allocates_nothing_after_warm_up() {
     let model = Model::new(&Description::locoman());
     let mut data = Data::new(&model);
-    let mut tasks = TaskFrames::new(
-        &model,
-        &[
-            "FR_foot",
-            "FL_foot",
-            "RR_foot",
-            "RL_foot",
-            "FR_gripper",
-            "FL_gripper",
-        ],
-    )
-    .unwrap();
+    let mut tasks = TaskFrames::new(&model, &locoman_description::END_EFFECTOR_FRAMES).unwrap();
     let mut q = model.neutral();
     q[2] = 0.3;
     let v: Vec<f64> = (0..model.nv).map(|i| 0.01 * i as f64).collect();

@@ -248,15 +248,19 @@ impl Default for WbicOutput {
 const TRUNK: usize = 0;
 const FOOT0: usize = 1;
 const GRIPPER0: usize = 5;
-const FRAME_NAMES: [&str; 7] = [
-    "trunk",
-    "FR_foot",
-    "FL_foot",
-    "RR_foot",
-    "RL_foot",
-    "FR_gripper",
-    "FL_gripper",
-];
+/// The frames the WBIC's tasks and contacts use, in the order of their indices above.
+pub const FRAME_NAMES: [&str; 7] = {
+    let e = locoman_description::END_EFFECTOR_FRAMES;
+    [
+        locoman_description::TRUNK_FRAME,
+        e[0],
+        e[1],
+        e[2],
+        e[3],
+        e[4],
+        e[5],
+    ]
+};
 
 /// The controller and its preallocated workspace.
 #[derive(Debug)]

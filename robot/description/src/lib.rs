@@ -60,6 +60,20 @@ use std::path::{Path, PathBuf};
 /// The LocoMan URDF, as committed beside this crate.
 pub const LOCOMAN_URDF: &str = include_str!("../locoman.urdf");
 
+/// The trunk's frame: the floating base.
+pub const TRUNK_FRAME: &str = "trunk";
+
+/// The end effectors' frames, by name, in the order the tasks and tests use: the four feet
+/// (FR, FL, RR, RL; the centre of each foot sphere), then the right and left grippers.
+pub const END_EFFECTOR_FRAMES: [&str; 6] = [
+    "FR_foot",
+    "FL_foot",
+    "RR_foot",
+    "RL_foot",
+    "FR_gripper",
+    "FL_gripper",
+];
+
 /// Why a URDF could not be turned into a [`Description`]. Every variant names the element.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {
