@@ -217,11 +217,16 @@ fn run(case: &Case, out: &mut String) -> Result<()> {
     Ok(())
 }
 
+/// Runs the controller through three lockstep runs and writes a digest of every message it
+/// produced, per robot second: compare the files of two versions with `diff`.
+#[derive(Debug, clap::Parser)]
+struct Args {
+    /// Where to write the digests.
+    output: std::path::PathBuf,
+}
+
 fn main() -> ExitCode {
-    let Some(path) = std::env::args().nth(1) else {
-        eprintln!("usage: determinism OUTPUT-FILE");
-        return ExitCode::from(2);
-    };
+    let path = <Args as clap::Parser>::parse().output;
     let mut out = String::new();
     for case in cases() {
         if let Err(e) = run(&case, &mut out) {
@@ -236,7 +241,7 @@ fn main() -> ExitCode {
         );
     }
     if let Err(e) = std::fs::write(&path, &out) {
-        eprintln!("{path}: {e}");
+        eprintln!("{}: {e}", path.display());
         return ExitCode::FAILURE;
     }
     ExitCode::SUCCESS
