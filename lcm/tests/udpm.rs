@@ -232,7 +232,9 @@ fn handle_timeout_returns_false_on_timeout() {
 fn raised_queue_capacity_loses_nothing_in_a_burst() {
     locoman_test_support::in_netns!();
     const N: i64 = 1000;
-    let url = "udpm://239.255.76.67:7667?ttl=0&recv_buf_size=4194304";
+    // A port of its own: the burst would overflow the sockets of the tests that run beside it
+    // on the default port (seen: `panicking_handler_is_reported_and_survived` lost a message).
+    let url = "udpm://239.255.76.67:7692?ttl=0&recv_buf_size=4194304";
     let publisher = Lcm::new(Some(url)).unwrap();
 
     // Default capacity (30): a burst that is not handled meanwhile overflows the queue.
