@@ -26,7 +26,7 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use locoman_types::channels;
-use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t, sim_truth_t};
+use locoman_types::locoman::{joint_command_t, robot_state_t, sim_truth_t};
 
 use crate::backend::{ActuatorCommand, Backend, BackendError, Sensors};
 use crate::runtime::Runtime;
@@ -243,12 +243,6 @@ fn run_loop<B: Backend>(
     let end_us = config.duration_us.map(|d| sensors.time_us + d);
     // Backend time at which the damping phase after a stop request ends.
     let mut stop_at_us: Option<i64> = None;
-    let stop_request = lcm_codec::Message::encode_to_vec(&estop_t {
-        action: estop_t::ACTION_STOP,
-        source: "robot-side stop request".into(),
-        ..Default::default()
-    })
-    .expect("an estop_t always encodes");
 
     'outer: loop {
         // One control period: publish the state, (lockstep) wait for its answer, then the
@@ -267,7 +261,7 @@ fn run_loop<B: Backend>(
         stats.states_published += 1;
 
         if stop_at_us.is_none() && stop.load(Ordering::Relaxed) {
-            stop_at_us = Some(begin_stop(shared, &stop_request, sensors.time_us, config));
+            stop_at_us = Some(begin_stop(shared, sensors.time_us, config));
         }
         if let (Pacing::Lockstep { answer_timeout }, None) = (config.pacing, stop_at_us) {
             let asked = Instant::now();
@@ -298,7 +292,7 @@ fn run_loop<B: Backend>(
 
         for _ in 0..config.servo_per_control {
             if stop_at_us.is_none() && stop.load(Ordering::Relaxed) {
-                stop_at_us = Some(begin_stop(shared, &stop_request, sensors.time_us, config));
+                stop_at_us = Some(begin_stop(shared, sensors.time_us, config));
             }
             let done = match stop_at_us {
                 Some(at) => sensors.time_us >= at,
@@ -350,18 +344,13 @@ fn run_loop<B: Backend>(
     Ok(stats)
 }
 
-/// Latches the e-stop of a stop request (`stop_request`: an encoded `estop_t` STOP) at backend
-/// time `now_us`; returns when the damping phase ends.
-fn begin_stop(
-    shared: &Mutex<Runtime>,
-    stop_request: &[u8],
-    now_us: i64,
-    config: &NodeConfig,
-) -> i64 {
+/// Latches the e-stop of a stop request at backend time `now_us`; returns when the damping
+/// phase ends.
+fn begin_stop(shared: &Mutex<Runtime>, now_us: i64, config: &NodeConfig) -> i64 {
     shared
         .lock()
         .unwrap_or_else(|p| p.into_inner())
-        .handle_safety_bytes(stop_request, now_us);
+        .latch_estop();
     now_us + config.stop_damping_us.max(0)
 }
 

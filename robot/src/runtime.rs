@@ -262,10 +262,7 @@ impl Runtime {
             return SafetyOutcome::Invalid;
         }
         match self.safety.action {
-            estop_t::ACTION_STOP => {
-                self.mode = Mode::Estop;
-                SafetyOutcome::Stopped
-            }
+            estop_t::ACTION_STOP => self.latch_estop(),
             estop_t::ACTION_RESET if self.mode == Mode::Estop => {
                 self.mode = Mode::Passive;
                 SafetyOutcome::Reset
@@ -283,6 +280,13 @@ impl Runtime {
             },
             _ => SafetyOutcome::Invalid,
         }
+    }
+
+    /// Latches the e-stop, as an `estop_t` STOP does (also the robot side's own stop request):
+    /// from any mode, until a RESET.
+    pub fn latch_estop(&mut self) -> SafetyOutcome {
+        self.mode = Mode::Estop;
+        SafetyOutcome::Stopped
     }
 
     fn command_fresh(&self, now_us: i64) -> bool {

@@ -138,16 +138,9 @@ fn frame_positions_and_jacobians_agree_with_mujoco() {
     let (desc, model, mj) = setup();
     let mut data = Data::new(&model);
     let mut mjd = MjData::new(&mj);
-    let e = locoman_description::END_EFFECTOR_FRAMES;
-    let frames = [
-        e[0],
-        e[1],
-        e[2],
-        e[3],
-        e[4],
-        e[5],
-        locoman_description::TRUNK_FRAME,
-    ];
+    let frames = locoman_description::END_EFFECTOR_FRAMES
+        .into_iter()
+        .chain([locoman_description::TRUNK_FRAME]);
     let mut J = Matrix6xX::zeros(model.nv);
     let perm = dof_permutation(&desc);
     let mut rng = StdRng::seed_from_u64(12);
@@ -157,7 +150,7 @@ fn frame_positions_and_jacobians_agree_with_mujoco() {
         mjd.qpos_mut().copy_from_slice(&mq);
         mjd.forward();
         forward_kinematics(&model, &mut data, &q);
-        for name in frames {
+        for name in frames.clone() {
             let f = model.frame(name).unwrap();
             let sid = site_id(&mj, name);
             let (_, p) = frame_pose(&model, &data, f);

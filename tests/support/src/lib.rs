@@ -59,24 +59,25 @@ macro_rules! in_netns {
 /// scale the tolerance: `assert_near!(a, b, 1e-9 * scale)`.
 #[macro_export]
 macro_rules! assert_near {
-    ($actual:expr, $expected:expr, $tol:expr $(,)?) => {
+    (@message $actual:expr, $expected:expr, $tol:expr, $message:expr) => {
         $crate::near::assert_near(
             &$actual,
             &$expected,
             $tol,
             ::std::stringify!($actual),
             ::std::stringify!($expected),
-            ::std::option::Option::None,
+            $message,
         )
     };
+    ($actual:expr, $expected:expr, $tol:expr $(,)?) => {
+        $crate::assert_near!(@message $actual, $expected, $tol, ::std::option::Option::None)
+    };
     ($actual:expr, $expected:expr, $tol:expr, $($arg:tt)+) => {
-        $crate::near::assert_near(
-            &$actual,
-            &$expected,
+        $crate::assert_near!(
+            @message $actual,
+            $expected,
             $tol,
-            ::std::stringify!($actual),
-            ::std::stringify!($expected),
-            ::std::option::Option::Some(::std::format_args!($($arg)+)),
+            ::std::option::Option::Some(::std::format_args!($($arg)+))
         )
     };
 }
