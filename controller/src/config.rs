@@ -4,6 +4,7 @@
 //! [fsm]          # state machine, stand-up, safety checks        (FsmConfig)
 //! [righting]     # self-righting before a stand-up                (modes::righting::RightingConfig)
 //! [operator]     # limits on operator input                       (OperatorConfig)
+//! [manipulation] # three-legged modes: transitions, targets        (modes::ManipulationConfig)
 //! [command]      # velocity command limits and ramps              (gait::CommandConfig)
 //! [gait]         # trot timing, swing height, footholds           (gait::GaitConfig)
 //! [estimation]   # Kalman filter, kinematic estimator, contact    (estimation::EstimatorConfig)
@@ -21,6 +22,7 @@ use serde::Deserialize;
 use crate::estimation::EstimatorConfig;
 use crate::gait::{CommandConfig, GaitConfig};
 use crate::modes::righting::RightingConfig;
+use crate::modes::ManipulationConfig;
 use crate::range::check_fields;
 pub use crate::range::Range;
 use crate::wbic::WbicConfig;
@@ -62,6 +64,7 @@ pub struct ControllerConfig {
     pub fsm: FsmConfig,
     pub righting: RightingConfig,
     pub operator: OperatorConfig,
+    pub manipulation: ManipulationConfig,
     pub command: CommandConfig,
     pub gait: GaitConfig,
     pub estimation: EstimatorConfig,
@@ -213,6 +216,7 @@ impl ControllerConfig {
         self.fsm.validate(s)?;
         self.righting.validate(s)?;
         self.operator.validate(s)?;
+        self.manipulation.validate(s)?;
         self.command.validate(s)?;
         self.gait.validate(s)?;
         self.estimation.validate(s)?;

@@ -29,6 +29,7 @@ pub mod kinematics;
 pub mod modes;
 pub mod process;
 mod range;
+pub mod reach;
 pub mod tick;
 pub mod user;
 pub mod wbic;

@@ -20,6 +20,7 @@ use crate::modes::{
     Damping, DampingReason, Drive, Mode, Passive, Posture, Request, StaticStance, TaskStack,
     TickContext,
 };
+use crate::reach::Reach;
 use crate::user::{validate_user, UserInput};
 use crate::wbic::{QpStatus, Wbic, WbicError, WbicInput, MAX_TASKS};
 use crate::Answerer;
@@ -78,6 +79,7 @@ pub struct Controller {
     name_pool: Vec<String>,
     out: Outputs,
     posture: Posture,
+    reach: Reach,
     /// Per foot, how far its contact point has rolled since touch-down (world, m).
     roll: [Vector3<f64>; 4],
 }
@@ -88,19 +90,21 @@ fn imu_orientation(state: &robot_state_t) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
 }
 
-/// The modes' view of a tick ([`Controller::context`]) from the controller's own fields:
+/// The modes' view of a tick ([`TickContext`]) from the controller's own fields:
 /// taken where a hook is called, so that it borrows only what the hook sees.
 macro_rules! tick_context {
     ($controller:ident, $state:expr, $dt:expr) => {
-        Controller::context(
-            &$controller.cfg,
-            $state,
-            $dt,
-            &$controller.legs,
-            &$controller.estimators,
-            &$controller.user,
-            &mut $controller.posture,
-        )
+        TickContext {
+            cfg: &$controller.cfg,
+            state: $state,
+            dt: $dt,
+            legs: &$controller.legs,
+            estimate: $controller.estimators.estimate(),
+            estimate_ready: $controller.estimators.running(),
+            user: &$controller.user,
+            posture: &mut $controller.posture,
+            reach: &mut $controller.reach,
+        }
     };
 }
 
@@ -164,6 +168,7 @@ impl Controller {
                 statics: StaticStance::new(desc)?,
             },
             roll: [Vector3::zeros(); 4],
+            reach: Reach::new(desc)?,
             cfg,
         })
     }
@@ -221,6 +226,13 @@ impl Controller {
                 self.user.side = u.side;
                 self.user.velocity = u.velocity;
                 self.user.torso_offset = u.torso_offset;
+                self.user.gripper_command = u.gripper_command;
+                // Increments add up until a tick takes them.
+                for (sum, d) in self.user.ee_delta.iter_mut().zip(u.ee_delta) {
+                    for (s, x) in sum.iter_mut().zip(d) {
+                        *s += x;
+                    }
+                }
                 if let Some(m) = u.mode {
                     self.pending = Some(m);
                 }
@@ -274,6 +286,9 @@ impl Controller {
 
         self.transitions(state, dt);
         self.step(state, dt);
+        // The operator's increments are taken by this tick (or dropped outside a
+        // manipulation mode's HOLD).
+        self.user.ee_delta = [[0.0; 6]; 2];
 
         let answerer = self.answerer.as_mut().expect("set above");
         answerer.stamp(state, state.utime, &mut self.out.command);
@@ -352,6 +367,10 @@ impl Controller {
         let t = next.traits();
         if !t.keeps_estimate {
             self.estimators.stop();
+        } else {
+            // Back from a manipulation mode's kinematic estimator: the Kalman filter takes
+            // over where it left the trunk.
+            self.estimators.select(t.estimator);
         }
         if t.arms_on_entry {
             self.out.arm = true;
@@ -368,28 +387,6 @@ impl Controller {
         self.switch(Mode::Damping(Damping { reason }));
     }
 
-    /// The context a mode hook sees.
-    fn context<'a>(
-        cfg: &'a ControllerConfig,
-        state: &'a robot_state_t,
-        dt: f64,
-        legs: &'a LegKinematics,
-        estimators: &'a Estimators,
-        user: &'a UserInput,
-        posture: &'a mut Posture,
-    ) -> TickContext<'a> {
-        TickContext {
-            cfg,
-            state,
-            dt,
-            legs,
-            estimate: estimators.estimate(),
-            estimate_ready: estimators.running(),
-            user,
-            posture,
-        }
-    }
-
     /// Mode changes asked by the operator.
     fn transitions(&mut self, state: &robot_state_t, dt: f64) {
         let Some(req) = self.pending else {
@@ -404,6 +401,10 @@ impl Controller {
                     self.pending = None;
                 }
                 self.switch(next);
+            }
+            Request::Refuse(reason) => {
+                self.pending = None;
+                self.set_error(reason);
             }
         }
     }
@@ -595,7 +596,7 @@ impl Controller {
         s.state_seq = state.seq;
         s.fsm_state = self.mode.code();
         s.target_state = self.pending.map_or(s.fsm_state, |m| m.fsm().code());
-        s.side = 0;
+        s.side = self.mode.side().map_or(0, |side| side.code());
         s.transition_progress = self.mode.transition_progress() as f32;
         let wbic_ran = self.out.wbic_valid;
         let w = self.wbic.output();

@@ -13,7 +13,7 @@ use crate::modes::Mode;
 pub enum UserError {
     #[error("user command: unknown mode_request {0}")]
     UnknownMode(i8),
-    #[error("user command: mode {0} is not available yet (manipulation modes come later)")]
+    #[error("user command: mode {0} is not available yet (not built yet)")]
     ModeNotAvailable(i8),
     #[error("user command: non-finite {field}[{index}]")]
     NonFinite { field: &'static str, index: usize },
@@ -31,6 +31,8 @@ pub enum UserError {
     },
     #[error("user command: unknown side {0}")]
     UnknownSide(i8),
+    #[error("user command: gripper_command[{index}] = {value} outside 0 ..= 1")]
+    GripperOutOfRange { index: usize, value: f64 },
 }
 
 /// A validated operator message.
@@ -42,6 +44,11 @@ pub struct UserInput {
     pub side: Side,
     pub velocity: [f64; 3],
     pub torso_offset: [f64; 6],
+    /// End-effector increments (right, left: x, y, z m, roll, pitch, yaw rad, world frame of
+    /// the mode), summed over the messages since the last tick and taken by that tick.
+    pub ee_delta: [[f64; 6]; 2],
+    /// Gripper openings asked, 0 closed .. 1 open (right, left).
+    pub gripper_command: [f64; 2],
 }
 
 impl Default for UserInput {
@@ -51,6 +58,8 @@ impl Default for UserInput {
             side: Side::Right,
             velocity: [0.0; 3],
             torso_offset: [0.0; 6],
+            ee_delta: [[0.0; 6]; 2],
+            gripper_command: [0.0; 2],
         }
     }
 }
@@ -105,12 +114,15 @@ pub fn validate_user(
             });
         }
     }
-    for (index, v) in msg.gripper_command.iter().enumerate() {
-        if !v.is_finite() {
+    for (index, &value) in msg.gripper_command.iter().enumerate() {
+        if !value.is_finite() {
             return Err(UserError::NonFinite {
                 field: "gripper_command",
                 index,
             });
+        }
+        if !(0.0..=1.0).contains(&value) {
+            return Err(UserError::GripperOutOfRange { index, value });
         }
     }
     Ok(UserInput {
@@ -118,6 +130,8 @@ pub fn validate_user(
         side,
         velocity: msg.velocity,
         torso_offset: msg.torso_offset,
+        ee_delta: msg.ee_delta,
+        gripper_command: msg.gripper_command,
     })
 }
 
@@ -179,5 +193,25 @@ mod tests {
             validate_user(&manip, &V, &O),
             Err(UserError::ModeNotAvailable(_))
         ));
+        let mut nan = ok.clone();
+        nan.ee_delta[1][4] = f64::NAN;
+        assert_eq!(
+            validate_user(&nan, &V, &O),
+            Err(UserError::NonFinite {
+                field: "ee_delta",
+                index: 10
+            })
+        );
+        let wide = user_command_t {
+            gripper_command: [0.5, 1.5],
+            ..ok
+        };
+        assert_eq!(
+            validate_user(&wide, &V, &O),
+            Err(UserError::GripperOutOfRange {
+                index: 1,
+                value: 1.5
+            })
+        );
     }
 }

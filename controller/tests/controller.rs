@@ -240,26 +240,39 @@ fn an_out_of_range_setting_is_reported_as_that_key_not_as_a_solver_failure() {
 }
 
 #[test]
-fn every_manipulation_request_is_refused_as_not_available_yet() {
+fn manipulation_requests_from_passive_are_refused_with_the_reason() {
     let mut c = Controller::new(&Description::locoman(), ControllerConfig::default()).unwrap();
     c.tick(&lying_state(0));
-    for mode in [
-        user_command_t::MODE_SINGLE_FOOT_MANIPULATION,
-        user_command_t::MODE_SINGLE_GRIPPER_MANIPULATION,
-        user_command_t::MODE_BIMANUAL_MANIPULATION,
-        user_command_t::MODE_LOCO_MANIPULATION,
+    for (mode, reason) in [
+        (
+            user_command_t::MODE_SINGLE_FOOT_MANIPULATION,
+            "a manipulation mode is entered from stance: request stance first".to_owned(),
+        ),
+        (
+            user_command_t::MODE_SINGLE_GRIPPER_MANIPULATION,
+            "a manipulation mode is entered from stance: request stance first".to_owned(),
+        ),
+        (
+            user_command_t::MODE_BIMANUAL_MANIPULATION,
+            format!(
+                "user command: mode {} is not available yet (not built yet)",
+                user_command_t::MODE_BIMANUAL_MANIPULATION
+            ),
+        ),
+        (
+            user_command_t::MODE_LOCO_MANIPULATION,
+            format!(
+                "user command: mode {} is not available yet (not built yet)",
+                user_command_t::MODE_LOCO_MANIPULATION
+            ),
+        ),
     ] {
         c.handle_user(&user_command_t {
             mode_request: mode,
             ..Default::default()
         });
         let out = c.tick(&lying_state(1));
-        assert_eq!(
-            out.status.last_error,
-            format!(
-                "user command: mode {mode} is not available yet (manipulation modes come later)"
-            )
-        );
+        assert_eq!(out.status.last_error, reason);
         assert_eq!(out.status.fsm_state, controller_status_t::FSM_PASSIVE);
         assert_eq!(out.status.target_state, controller_status_t::FSM_PASSIVE);
     }

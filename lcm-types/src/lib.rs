@@ -199,6 +199,14 @@ pub mod joints {
             self as usize
         }
 
+        /// The arm on the other side.
+        pub const fn other(self) -> Arm {
+            match self {
+                Arm::Right => Arm::Left,
+                Arm::Left => Arm::Right,
+            }
+        }
+
         /// The side the arm is on.
         pub const fn side(self) -> Side {
             match self {

@@ -19,7 +19,20 @@
 //! torso_offset = [0, 0, 0, 0, 0, 0]   # x, y, z m, roll, pitch, yaw rad (default zeros)
 //! ```
 //!
-//! A step's `velocity` and `torso_offset` stay in force until a later step changes them.
+//! A step's `velocity`, `torso_offset`, `side` and `gripper` stay in force until a later step
+//! changes them. An `ee_delta` is an increment, sent once with its step:
+//!
+//! ```toml
+//! [[step]]
+//! at = 6.0
+//! mode = "single_gripper_manipulation"
+//! side = "left"                  # right (default) or left, for the single-arm modes
+//!
+//! [[step]]
+//! at = 12.0
+//! ee_delta = { left = [0.05, 0, 0, 0, 0, 0] }   # x, y, z m, roll, pitch, yaw rad (world)
+//! gripper = [0, 1]               # opening, 0 closed .. 1 open (right, left)
+//! ```
 
 use std::path::Path;
 
@@ -67,6 +80,28 @@ struct StepText {
     velocity: Option<[f64; 3]>,
     #[serde(default)]
     torso_offset: Option<[f64; 6]>,
+    #[serde(default)]
+    side: Option<SideText>,
+    #[serde(default)]
+    ee_delta: Option<EeDeltaText>,
+    #[serde(default)]
+    gripper: Option<[f64; 2]>,
+}
+
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(rename_all = "snake_case")]
+enum SideText {
+    Right,
+    Left,
+}
+
+#[derive(Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct EeDeltaText {
+    #[serde(default)]
+    right: Option<[f64; 6]>,
+    #[serde(default)]
+    left: Option<[f64; 6]>,
 }
 
 /// One timed command.
@@ -118,6 +153,8 @@ impl Scenario {
         let mut steps = Vec::with_capacity(file.step.len());
         let mut velocity = [0.0; 3];
         let mut offset = [0.0; 6];
+        let mut side = user_command_t::SIDE_RIGHT;
+        let mut gripper = [0.0; 2];
         let mut last_at = f64::NEG_INFINITY;
         for (i, s) in file.step.iter().enumerate() {
             if !s.at.is_finite() || s.at < 0.0 {
@@ -141,12 +178,36 @@ impl Scenario {
             if let Some(o) = s.torso_offset {
                 offset = o;
             }
+            match s.side {
+                Some(SideText::Right) => side = user_command_t::SIDE_RIGHT,
+                Some(SideText::Left) => side = user_command_t::SIDE_LEFT,
+                None => {}
+            }
+            if let Some(g) = s.gripper {
+                if g.iter().any(|x| !(0.0..=1.0).contains(x)) {
+                    return Err(err(
+                        i,
+                        format!("`gripper` = {g:?}: each opening is 0 ..= 1"),
+                    ));
+                }
+                gripper = g;
+            }
+            let mut ee_delta = [[0.0; 6]; 2];
+            if let Some(d) = &s.ee_delta {
+                ee_delta = [d.right.unwrap_or([0.0; 6]), d.left.unwrap_or([0.0; 6])];
+                if ee_delta.iter().flatten().any(|x| !x.is_finite()) {
+                    return Err(err(i, "`ee_delta` must be finite".to_owned()));
+                }
+            }
             steps.push(Step {
                 at: s.at,
                 command: user_command_t {
                     mode_request: mode,
+                    side,
                     velocity,
                     torso_offset: offset,
+                    ee_delta,
+                    gripper_command: gripper,
                     ..Default::default()
                 },
             });
@@ -220,6 +281,21 @@ mod tests {
     }
 
     #[test]
+    fn increments_go_once_and_side_and_gripper_carry_over() {
+        let text = "[[step]]\nat = 0\nmode = \"single_foot_manipulation\"\nside = \"left\"\n[[step]]\nat = 1\nee_delta = { left = [0.1, 0, 0, 0, 0, 0] }\ngripper = [0, 0.5]\n[[step]]\nat = 2\n";
+        let mut s = Scenario::from_toml_str(text, "t").unwrap();
+        let a = s.due(0).unwrap();
+        assert_eq!(a.side, user_command_t::SIDE_LEFT);
+        let b = s.due(1_000_000).unwrap();
+        assert_eq!(b.ee_delta, [[0.0; 6], [0.1, 0.0, 0.0, 0.0, 0.0, 0.0]]);
+        let c = s.due(2_000_000).unwrap();
+        assert_eq!(
+            (c.side, c.ee_delta, c.gripper_command),
+            (user_command_t::SIDE_LEFT, [[0.0; 6]; 2], [0.0, 0.5])
+        );
+    }
+
+    #[test]
     fn bad_scenarios_are_refused_with_the_step_and_reason() {
         for (text, needle) in [
             ("[[step]]\nat = 0\nmode = \"trot\"", "unknown mode \"trot\""),
@@ -249,6 +325,14 @@ mod tests {
             (
                 "trot-in-place",
                 include_str!("../../controller/scenarios/trot-in-place.toml"),
+            ),
+            (
+                "single-foot",
+                include_str!("../../controller/scenarios/single-foot.toml"),
+            ),
+            (
+                "single-gripper",
+                include_str!("../../controller/scenarios/single-gripper.toml"),
             ),
         ] {
             let s = Scenario::from_toml_str(text, name).unwrap();

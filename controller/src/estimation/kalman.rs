@@ -210,6 +210,24 @@ impl KalmanEstimator {
         &self.estimate
     }
 
+    /// Moves the world frame's origin horizontally so that the trunk is at `xy` (world x, y),
+    /// the feet and the covariance staying as they are relative to it: how the filter takes
+    /// over again, continuously, from the kinematic estimator of a manipulation mode. Height
+    /// stays absolute (the floor is at zero). A non-finite `xy` is ignored.
+    pub fn move_horizontally_to(&mut self, xy: [f64; 2]) {
+        if !xy.iter().all(|v| v.is_finite()) || !self.initialized {
+            return;
+        }
+        let d = [xy[0] - self.x[0], xy[1] - self.x[1]];
+        // The trunk's position (rows 0..3), then each foot's (rows 6 + 3i).
+        for row in [0, 6, 9, 12, 15] {
+            self.x[row] += d[0];
+            self.x[row + 1] += d[1];
+        }
+        self.estimate.position.x += d[0];
+        self.estimate.position.y += d[1];
+    }
+
     /// The last estimate.
     pub fn estimate(&self) -> &BaseEstimate {
         &self.estimate

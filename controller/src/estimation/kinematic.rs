@@ -186,24 +186,39 @@ impl KinematicEstimator {
     /// fewer than three stance feet the status is [`EstimateStatus::TooFewStanceFeet`] until
     /// enough feet are down.
     pub fn reset(&mut self, input: &EstimatorInput) {
-        if !input.measurements_valid() {
+        self.reset_at(input, &UnitQuaternion::identity(), &Vector3::zeros());
+    }
+
+    /// As [`Self::reset`], but with the trunk at pose (`R_WB`, `p_WB`) in the new world frame:
+    /// the stance feet are anchored where that pose puts them. The controller passes the
+    /// Kalman filter's pose of the same instant, so the manipulation modes' world frame is
+    /// the locomotion one, fixed from here on (the targets of a mode carry over unchanged).
+    pub fn reset_at(
+        &mut self,
+        input: &EstimatorInput,
+        R_WB: &UnitQuaternion<f64>,
+        p_WB: &Vector3<f64>,
+    ) {
+        if !input.measurements_valid()
+            || !R_WB.coords.iter().chain(p_WB.iter()).all(|x| x.is_finite())
+        {
             self.status = EstimateStatus::InputRejected;
             return;
         }
         let w = input.contact_clamped();
         for i in 0..4 {
             self.anchored[i] = w[i] >= self.stance_threshold;
-            self.anchor[i] = input.foot_position[i];
+            self.anchor[i] = R_WB * input.foot_position[i] + p_WB;
         }
         self.estimate = BaseEstimate {
-            position: Vector3::zeros(),
-            orientation: UnitQuaternion::identity(),
+            position: *p_WB,
+            orientation: *R_WB,
             velocity: Vector3::zeros(),
             angular_velocity: input.gyro,
             contact: w,
             kind: EstimatorKind::Kinematic,
         };
-        self.estimate.velocity = self.leg_odometry(input, &w, &Rotation3::identity());
+        self.estimate.velocity = self.leg_odometry(input, &w, &R_WB.to_rotation_matrix());
         self.initialized = true;
         self.status = if self.anchored_stance(&w).0 >= 3 {
             EstimateStatus::Fresh

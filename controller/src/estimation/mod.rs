@@ -121,7 +121,8 @@ pub enum EstimatorKind {
     None = estimator_state_t::ESTIMATOR_NONE,
     /// [`KalmanEstimator`]: zero-yaw world frame.
     Kalman = estimator_state_t::ESTIMATOR_KALMAN,
-    /// [`KinematicEstimator`]: the trunk frame at the manipulation mode's start.
+    /// [`KinematicEstimator`]: the Kalman filter's world, fixed at the manipulation mode's
+    /// start (the trunk frame there when the filter was not running).
     Kinematic = estimator_state_t::ESTIMATOR_KINEMATIC,
 }
 

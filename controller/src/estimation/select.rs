@@ -5,15 +5,19 @@
 use super::{BaseEstimate, EstimatorConfig, EstimatorInput, EstimatorKind};
 use super::{KalmanEstimator, KinematicEstimator};
 
-/// The Kalman filter and the kinematic estimator, one of them running.
+/// The Kalman filter and the kinematic estimator. The one selected is the one the mode reads;
+/// the Kalman filter, once started, keeps running under the kinematic estimator so that it can
+/// take over again without a restart.
 #[derive(Debug, Clone)]
 pub struct Estimators {
     kalman: KalmanEstimator,
     kinematic: KinematicEstimator,
-    /// The estimator restarted last (the Kalman filter before any restart).
+    /// The estimator the mode reads (the Kalman filter before any restart).
     selected: EstimatorKind,
     /// The selected estimator has been restarted and not stopped since.
     running: bool,
+    /// The Kalman filter has been restarted and not stopped since.
+    kalman_running: bool,
 }
 
 impl Estimators {
@@ -24,17 +28,28 @@ impl Estimators {
             kinematic: KinematicEstimator::new(cfg),
             selected: EstimatorKind::Kalman,
             running: false,
+            kalman_running: false,
         }
     }
 
-    /// Starts `kind` afresh with its world frame at this input (see each estimator's `reset`).
+    /// Starts `kind` afresh and selects it. The Kalman filter starts a new world frame at this
+    /// input (see its `reset`); the kinematic estimator starts in the Kalman filter's world
+    /// at the filter's pose now when the filter runs (so a manipulation mode's world is the
+    /// locomotion one, fixed from here on), in the trunk frame now otherwise.
     /// `EstimatorKind::None` stops estimation.
     pub fn restart(&mut self, kind: EstimatorKind, input: &EstimatorInput) {
         match kind {
-            EstimatorKind::Kalman => self.kalman.reset(input),
+            EstimatorKind::Kalman => {
+                self.kalman.reset(input);
+                self.kalman_running = true;
+            }
+            EstimatorKind::Kinematic if self.kalman_running => {
+                let e = *self.kalman.estimate();
+                self.kinematic.reset_at(input, &e.orientation, &e.position);
+            }
             EstimatorKind::Kinematic => self.kinematic.reset(input),
             EstimatorKind::None => {
-                self.running = false;
+                self.stop();
                 return;
             }
         }
@@ -42,9 +57,27 @@ impl Estimators {
         self.running = true;
     }
 
+    /// Selects the Kalman filter again after the kinematic estimator, without a restart when
+    /// it has kept running: its world is moved horizontally to put the trunk where the
+    /// kinematic estimator has it, so the estimate continues without a step. Nothing happens
+    /// for another `kind`, for the estimator already selected, or when the filter is stopped
+    /// (a mode that needs it then restarts it).
+    pub fn select(&mut self, kind: EstimatorKind) {
+        if kind != EstimatorKind::Kalman || self.selected == kind || !self.kalman_running {
+            return;
+        }
+        let p = self.kinematic.estimate().position;
+        if self.running {
+            self.kalman.move_horizontally_to([p.x, p.y]);
+        }
+        self.selected = EstimatorKind::Kalman;
+        self.running = true;
+    }
+
     /// Stops estimating until the next [`Self::restart`] (the estimate is then stale).
     pub fn stop(&mut self) {
         self.running = false;
+        self.kalman_running = false;
     }
 
     /// Whether an estimator is running (its estimate follows the robot).
@@ -52,19 +85,13 @@ impl Estimators {
         self.running
     }
 
-    /// One update of the running estimator; nothing when none runs.
+    /// One update of the running estimators; nothing when none runs.
     pub fn update(&mut self, input: &EstimatorInput) {
-        if !self.running {
-            return;
+        if self.kalman_running {
+            self.kalman.update(input);
         }
-        match self.selected {
-            EstimatorKind::Kalman => {
-                self.kalman.update(input);
-            }
-            EstimatorKind::Kinematic => {
-                self.kinematic.update(input);
-            }
-            EstimatorKind::None => {}
+        if self.running && self.selected == EstimatorKind::Kinematic {
+            self.kinematic.update(input);
         }
     }
 
@@ -146,13 +173,32 @@ mod tests {
         }
         let k = *e.estimate();
         assert_eq!(k.kind, EstimatorKind::Kinematic);
-        // The kinematic estimator's world: the trunk frame at the restart.
+        // The kinematic estimator's world: the Kalman filter's, at its pose at the restart.
         assert!(
-            (k.position - Vector3::new(0.0, 0.0, 0.03)).norm() < 1e-12,
+            (k.position - Vector3::new(0.0, 0.0, 0.29)).norm() < 1e-9,
             "{k:?}"
         );
-        assert!(k.orientation.angle() < 1e-12);
+        assert!(k.orientation.angle_to(&kf.orientation) < 1e-12);
         assert_eq!(k.contact, [1.0; 4]);
+
+        // Selected again, the filter (which kept running) continues where the kinematic
+        // estimator has the trunk: no step in x, y.
+        let mut moved = risen;
+        moved.foot_position = moved
+            .foot_position
+            .map(|p| p - Vector3::new(0.02, -0.01, 0.0));
+        for _ in 0..10 {
+            e.update(&moved);
+        }
+        let k = *e.estimate();
+        e.select(EstimatorKind::Kalman);
+        let kf = *e.estimate();
+        assert_eq!(kf.kind, EstimatorKind::Kalman);
+        assert!(
+            (kf.position.xy() - k.position.xy()).norm() < 1e-12,
+            "{kf:?} {k:?}"
+        );
+        assert!((k.position.xy() - Vector3::new(0.02, -0.01, 0.0).xy()).norm() < 1e-9);
 
         // Back to the Kalman filter: its estimate again, restarted at this input.
         e.restart(EstimatorKind::Kalman, &risen);

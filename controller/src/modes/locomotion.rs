@@ -76,6 +76,11 @@ impl ModeHooks for Locomotion {
     fn request(&mut self, req: ModeId, _: &TickContext<'_>) -> Request {
         match req {
             ModeId::Locomotion => Request::Done,
+            ModeId::SingleFootManipulation
+            | ModeId::SingleGripperManipulation
+            | ModeId::BimanualManipulation => {
+                Request::Refuse("every switch passes through stance: request stance first")
+            }
             // Stance follows in `finish` once the gait has stopped.
             _ => {
                 self.stop();

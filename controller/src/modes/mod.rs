@@ -23,25 +23,42 @@
 //! and returns to it when the trunk falls over during the rise ([`righting`]).
 //!
 //! Every transition between operating modes passes through stance. The manipulation modes
-//! will be further entries next to LOCOMOTION, entered from and left to STANCE the same way.
+//! are entered from STANCE and left back to it the same way:
+//!
+//! ```text
+//!  STANCE ──► SINGLE_FOOT_MANIPULATION (right or left)    entry and exit: [`manipulation`]
+//!         ──► SINGLE_GRIPPER_MANIPULATION (right or left)
+//! ```
+//!
+//! A request that is not allowed now is refused with a reason on the status, never half
+//! executed: a manipulation mode asked for too soon after stance was entered
+//! (`manipulation.min_dwell`), from a mode other than stance, or while a transition runs.
 
 mod damping;
 mod locomotion;
+pub mod manipulation;
 mod passive;
 mod phases;
 pub mod righting;
+mod single_foot;
+mod single_gripper;
 mod stance;
 mod stand_up;
 mod task_stack;
+pub mod three_legged;
 
 pub use damping::{Damping, DampingReason};
 pub use locomotion::Locomotion;
+pub use manipulation::ManipulationConfig;
 pub use passive::Passive;
 pub use phases::{Phase, Phases};
+pub use single_foot::SingleFoot;
+pub use single_gripper::SingleGripper;
 pub use stance::{HandOver, Stance};
 pub use stand_up::{Rise, StandUp, StaticStance};
 pub use task_stack::{Reference, TaskStack};
 
+use locoman_types::joints::Side;
 use locoman_types::locoman::{joint_command_t, robot_state_t};
 use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{UnitQuaternion, Vector3};
@@ -49,7 +66,9 @@ use nalgebra::{UnitQuaternion, Vector3};
 use crate::config::ControllerConfig;
 use crate::estimation::{BaseEstimate, EstimatorKind};
 use crate::kinematics::LegKinematics;
+use crate::reach::Reach;
 use crate::user::UserInput;
+use three_legged::{Stage, ThreeLegged};
 
 /// What a mode sees of one tick.
 #[derive(Debug)]
@@ -68,6 +87,8 @@ pub struct TickContext<'a> {
     pub user: &'a UserInput,
     /// The stand pose and what the robot does in it.
     pub posture: &'a mut Posture,
+    /// The end-effector reach check of the manipulation modes.
+    pub reach: &'a mut Reach,
 }
 
 /// The stand pose, where the feet are in it, and the static torques that hold a pose.
@@ -137,6 +158,8 @@ pub enum Request {
     Wait,
     /// Switch to `Mode` now; `done` says whether that fulfils the request.
     Enter(Mode, bool),
+    /// Not allowed now: forget it, and say why on the status.
+    Refuse(&'static str),
 }
 
 /// What the core needs to know of a mode beyond its hooks.
@@ -189,6 +212,11 @@ trait ModeHooks {
         1.0
     }
 
+    /// The side of a single-arm mode.
+    fn side(&self) -> Option<Side> {
+        None
+    }
+
     /// An operator asks for `req` (never [`ModeId::Passive`]: [`Mode::request`] handles it).
     fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request;
 
@@ -236,6 +264,8 @@ modes! {
     StandUp,
     Stance,
     Locomotion,
+    SingleFoot,
+    SingleGripper,
     /// A safety check failed; commands are disabled until a new stance request.
     Damping,
 }
@@ -243,7 +273,14 @@ modes! {
 impl Mode {
     /// Whether an operator may ask for `mode` (the others come in a later version).
     pub const fn available(mode: ModeId) -> bool {
-        matches!(mode, ModeId::Passive | ModeId::Stance | ModeId::Locomotion)
+        matches!(
+            mode,
+            ModeId::Passive
+                | ModeId::Stance
+                | ModeId::Locomotion
+                | ModeId::SingleFootManipulation
+                | ModeId::SingleGripperManipulation
+        )
     }
 
     pub fn traits(&self) -> Traits {
@@ -274,6 +311,11 @@ impl Mode {
     /// Whether the robot side may still report not armed (just after the ARM).
     pub fn in_arm_grace(&self, cfg: &ControllerConfig) -> bool {
         dispatch!(self, m => m.in_arm_grace(cfg))
+    }
+
+    /// The side of a single-arm mode (`controller_status_t.side`).
+    pub fn side(&self) -> Option<Side> {
+        dispatch!(self, m => m.side())
     }
 
     /// `controller_status_t.transition_progress`: how far the mode's phased transition is,
@@ -309,8 +351,11 @@ impl Mode {
 }
 
 /// From PASSIVE or DAMPING every request but passive stands the robot up first; a locomotion
-/// request stays pending until stance.
+/// request stays pending until stance; a manipulation request is refused (stand up first).
 fn stand_up_first(req: ModeId, ctx: &TickContext<'_>) -> Request {
+    if !matches!(req, ModeId::Stance | ModeId::Locomotion) {
+        return Request::Refuse("a manipulation mode is entered from stance: request stance first");
+    }
     Request::Enter(
         Mode::StandUp(StandUp::enter(ctx.cfg, ctx.state)),
         req == ModeId::Stance,
@@ -333,4 +378,30 @@ const fn passive_traits(id: FsmId) -> Traits {
 fn imu_orientation(state: &robot_state_t) -> UnitQuaternion<f64> {
     let q = state.imu_quat;
     UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+/// A three-legged mode's answer to a request: stance starts the exit from HOLD; anything else
+/// is refused with the reason (every switch passes through stance, and none during a
+/// transition).
+fn three_legged_request(
+    legs: &mut ThreeLegged,
+    req: ModeId,
+    own: ModeId,
+    ctx: &TickContext<'_>,
+) -> Request {
+    match req {
+        ModeId::Stance if legs.leaving() => Request::Done,
+        ModeId::Stance if legs.stage == Stage::Hold => {
+            legs.leave(ctx);
+            Request::Done
+        }
+        ModeId::Stance => Request::Refuse(
+            "stance request during the entry transition refused: ask again when it is over",
+        ),
+        m if m == own && ctx.user.side == legs.side && !legs.leaving() => Request::Done,
+        _ if legs.in_transition() => {
+            Request::Refuse("mode request during a transition refused: ask again when it is over")
+        }
+        _ => Request::Refuse("every switch passes through stance: request stance first"),
+    }
 }

@@ -11,8 +11,8 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::stand_up::rise_command;
 use super::{
-    Drive, Locomotion, Mode, ModeHooks, Phase, Phases, Request, Step, TaskStack, TickContext,
-    Traits,
+    Drive, Locomotion, Mode, ModeHooks, Phase, Phases, Request, SingleFoot, SingleGripper, Step,
+    TaskStack, TickContext, Traits,
 };
 use crate::estimation::EstimatorKind;
 
@@ -84,6 +84,25 @@ impl ModeHooks for Stance {
                 true,
             ),
             ModeId::Locomotion => Request::Wait,
+            ModeId::SingleFootManipulation | ModeId::SingleGripperManipulation => {
+                if !self.phases.finished() || self.phases.elapsed() < ctx.cfg.manipulation.min_dwell
+                {
+                    return Request::Refuse(
+                        "manipulation request too soon after entering stance (manipulation.min_dwell): refused",
+                    );
+                }
+                if !ctx.estimate_ready {
+                    return Request::Refuse("manipulation request refused: no base estimate");
+                }
+                let side = ctx.user.side;
+                let m = &ctx.cfg.manipulation;
+                let mode = if req == ModeId::SingleFootManipulation {
+                    Mode::SingleFoot(SingleFoot::enter(m, side, self.p_des, self.rpy_des))
+                } else {
+                    Mode::SingleGripper(SingleGripper::enter(m, side, self.p_des, self.rpy_des))
+                };
+                Request::Enter(mode, true)
+            }
             _ => Request::Done,
         }
     }

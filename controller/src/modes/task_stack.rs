@@ -173,6 +173,17 @@ impl TaskStack {
         })
     }
 
+    /// Arm `arm` along a joint reference: angles `q` moving at `qd` (unfolding, stowing).
+    pub fn arm_posture(&mut self, arm: Arm, q: Vector3<f64>, qd: Vector3<f64>) -> &mut TaskStack {
+        self.push(Task {
+            kind: TaskKind::ArmPosture(arm),
+            target: TaskTarget {
+                velocity: qd,
+                ..TaskTarget::hold(q)
+            },
+        })
+    }
+
     /// Both arms stowed, right then left.
     pub fn stowed_arms(&mut self) -> &mut TaskStack {
         for arm in Arm::ALL {
