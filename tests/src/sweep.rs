@@ -42,8 +42,14 @@ pub const DEFAULT_SEEDS: std::ops::RangeInclusive<u64> = 1..=10;
 
 /// The seeds to run: `LOCOMAN_SEEDS` (`N` or `A-B`), else [`DEFAULT_SEEDS`].
 pub fn seeds() -> Vec<u64> {
+    seeds_or(*DEFAULT_SEEDS.end())
+}
+
+/// [`seeds`] with `1..=count` when `LOCOMAN_SEEDS` is not set (the manipulation acceptance
+/// runs 20).
+pub fn seeds_or(count: u64) -> Vec<u64> {
     let Ok(text) = std::env::var("LOCOMAN_SEEDS") else {
-        return DEFAULT_SEEDS.collect();
+        return (1..=count).collect();
     };
     let parse = |s: &str| {
         s.trim()
