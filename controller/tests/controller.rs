@@ -261,10 +261,7 @@ fn manipulation_requests_from_passive_are_refused_with_the_reason() {
         ),
         (
             user_command_t::MODE_LOCO_MANIPULATION,
-            format!(
-                "user command: mode {} is not available yet (not built yet)",
-                user_command_t::MODE_LOCO_MANIPULATION
-            ),
+            "a manipulation mode is entered from stance: request stance first".to_owned(),
         ),
     ] {
         c.handle_user(&user_command_t {

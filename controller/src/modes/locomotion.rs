@@ -78,7 +78,8 @@ impl ModeHooks for Locomotion {
             ModeId::Locomotion => Request::Done,
             ModeId::SingleFootManipulation
             | ModeId::SingleGripperManipulation
-            | ModeId::BimanualManipulation => {
+            | ModeId::BimanualManipulation
+            | ModeId::LocoManipulation => {
                 Request::Refuse("every switch passes through stance: request stance first")
             }
             // Stance follows in `finish` once the gait has stopped.
@@ -94,6 +95,36 @@ impl ModeHooks for Locomotion {
         ctx: &mut TickContext<'_>,
         _: &mut joint_command_t,
         tasks: &mut TaskStack,
+    ) -> Step {
+        let step = self.gait_step(ctx, tasks, ModeId::Locomotion);
+        tasks.stowed_arms();
+        step
+    }
+
+    /// Stance once the gait has stopped after a stance request.
+    fn finish(&mut self, ctx: &mut TickContext<'_>, _: &mut joint_command_t) -> Option<Mode> {
+        (self.stopping && !self.gait.is_stepping()).then(|| Mode::Stance(Stance::enter(ctx, false)))
+    }
+}
+
+impl Locomotion {
+    /// Whether a stance request has stopped the gait (its swings are over).
+    pub fn stopped(&self) -> bool {
+        self.stopping && !self.gait.is_stepping()
+    }
+
+    /// Asks the gait to stop (the swings in progress finish).
+    pub fn request_stop(&mut self) {
+        self.stop();
+    }
+
+    /// One tick of the trot: the torso's and the swing feet's tasks (the caller adds the
+    /// arms'), driven with the gains of `gains`.
+    pub fn gait_step(
+        &mut self,
+        ctx: &mut TickContext<'_>,
+        tasks: &mut TaskStack,
+        gains: ModeId,
     ) -> Step {
         let (cfg, dt, est, legs) = (ctx.cfg, ctx.dt, ctx.estimate, ctx.legs);
         let R = est.orientation;
@@ -166,7 +197,7 @@ impl ModeHooks for Locomotion {
                 ));
             }
         }
-        tasks.swing_feet(&swings).stowed_arms();
+        tasks.swing_feet(&swings);
         // A foot's load ramps in after touch-down and out before lift-off with the gait's
         // contact expectation (0.5 at the event, 1 a contact ramp later), so forces and
         // torques move between feet over several ticks.
@@ -174,7 +205,7 @@ impl ModeHooks for Locomotion {
             std::array::from_fn(|k| (2.0 * (self.gait.contact_plan(k) - 0.5)).clamp(0.05, 1.0));
         Step {
             drive: Drive::Wbic {
-                gains: ModeId::Locomotion,
+                gains,
                 stance,
                 load,
                 // Closed: the grippers are stowed.
@@ -183,10 +214,5 @@ impl ModeHooks for Locomotion {
             next: None,
             note,
         }
-    }
-
-    /// Stance once the gait has stopped after a stance request.
-    fn finish(&mut self, ctx: &mut TickContext<'_>, _: &mut joint_command_t) -> Option<Mode> {
-        (self.stopping && !self.gait.is_stepping()).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }
 }

@@ -63,6 +63,12 @@ pub struct ManipulationConfig {
     /// arm pointing forward and down past the foot (the public implementation's
     /// [−π/8, 0, 0] in its convention, where the stowed j1 is −π).
     pub working_arm: [f64; 3],
+    /// The arm's pose for loco-manipulation (j1, j2, j3), rad. Default (2.2, 0, 0): the
+    /// gripper pointing forward and a little up, 8 cm above the ground in the stand pose
+    /// (clear of the ground through the trot; the working pose would put it below the foot).
+    pub loco_arm: [f64; 3],
+    /// Duration of the gripper orientation's slerp into loco-manipulation, s. Default 1.5.
+    pub orient_time: f64,
     /// Duration of the foot's return over its foothold at exit, s. Default 1.0.
     pub return_time: f64,
     /// Duration of the foot's lowering onto its foothold, s. Default 0.5.
@@ -93,6 +99,10 @@ pub struct ManipulationConfig {
     pub gripper_workspace_min: [f64; 3],
     pub gripper_workspace_max: [f64; 3],
     pub gripper_max_rotation: f64,
+    /// Largest change of a manipulating joint's commanded angle from one command to the next,
+    /// rad: a command beyond it is rolled back to the last good one for those joints (and the
+    /// status says so). Default 0.025 (10 rad/s at 400 Hz, the arm servos' speed limit).
+    pub max_joint_step: f64,
     /// Margin kept from every joint limit by a target, rad. Default 0.05.
     pub joint_margin: f64,
     /// Smallest σ_min of the end effector's Jacobian at a target ([`crate::reach`]): m/rad.
@@ -115,6 +125,8 @@ impl Default for ManipulationConfig {
             lift_time: 0.5,
             unfold_time: 2.0,
             working_arm: [2.75, 0.0, 0.0],
+            loco_arm: [2.2, 0.0, 0.0],
+            orient_time: 1.5,
             return_time: 1.0,
             lower_time: 0.5,
             press_depth: 0.005,
@@ -129,6 +141,7 @@ impl Default for ManipulationConfig {
             gripper_workspace_min: [-0.12, -0.10, -0.10],
             gripper_workspace_max: [0.15, 0.12, 0.20],
             gripper_max_rotation: 1.2,
+            max_joint_step: 0.025,
             joint_margin: 0.05,
             min_singular_value: 0.02,
             gripper_closed: 0.02,
@@ -150,6 +163,10 @@ impl ManipulationConfig {
             working_arm[0]: -0.5 ..= 4.3,
             working_arm[1]: -1.8 ..= 1.8,
             working_arm[2]: -3.1 ..= 3.1,
+            loco_arm[0]: -0.5 ..= 4.3,
+            loco_arm[1]: -1.8 ..= 1.8,
+            loco_arm[2]: -3.1 ..= 3.1,
+            orient_time: 0.2 ..= 5,
             return_time: 0.2 ..= 5,
             lower_time: 0.1 ..= 5,
             press_depth: 0 ..= 0.03,
@@ -164,6 +181,7 @@ impl ManipulationConfig {
             gripper_workspace_min: -0.3 ..= 0,
             gripper_workspace_max: 0 ..= 0.3,
             gripper_max_rotation: 0 ..= 3.2,
+            max_joint_step: 0.001 ..= 0.5,
             joint_margin: 0 ..= 0.5,
             min_singular_value: 0 ..= 0.2,
             gripper_closed: 0 ..= 1,
@@ -322,6 +340,67 @@ impl TargetRefusal {
     }
 }
 
+/// The last good command of a manipulating chain's joints: a command whose angle for one of
+/// them moved more than `max_joint_step` since is rolled back to it (angle, rate and
+/// feed-forward torque of those joints), as the public implementation rolls back to its last
+/// good command.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepGuard {
+    last: Option<([f64; 18], [f64; 18], [f64; 18])>,
+}
+
+impl StepGuard {
+    pub const fn new() -> StepGuard {
+        StepGuard { last: None }
+    }
+
+    /// Forgets the last command (the next one is taken as good): where commands may change
+    /// by design, e.g. when a foot joins or leaves the stance set.
+    pub fn reset(&mut self) {
+        self.last = None;
+    }
+
+    /// Checks `cmd` on `joints`; rolls them back and returns true if one jumped.
+    pub fn check(
+        &mut self,
+        cmd: &mut locoman_types::locoman::joint_command_t,
+        joints: &[usize],
+        max_step: f64,
+    ) -> bool {
+        let jumped = self.last.is_some_and(|(q, _, _)| {
+            joints
+                .iter()
+                .any(|&j| (cmd.q_des[j] - q[j]).abs().is_nan_or_above(max_step))
+        });
+        if jumped {
+            if let Some((q, qd, tau)) = self.last {
+                for &j in joints {
+                    cmd.q_des[j] = q[j];
+                    cmd.qd_des[j] = qd[j];
+                    cmd.tau_ff[j] = tau[j];
+                }
+            }
+        }
+        self.last = Some((cmd.q_des, cmd.qd_des, cmd.tau_ff));
+        jumped
+    }
+}
+
+/// `x > limit`, or NaN.
+trait NanOrAbove {
+    fn is_nan_or_above(self, limit: f64) -> bool;
+}
+
+impl NanOrAbove for f64 {
+    fn is_nan_or_above(self, limit: f64) -> bool {
+        self.is_nan() || self > limit
+    }
+}
+
+/// The status message of a rolled-back command.
+pub const ROLLED_BACK: &str =
+    "manipulating joints' command jumped beyond manipulation.max_joint_step: rolled back to the last good one, target stopped";
+
 /// The heading frame's rotation (yaw only).
 pub fn heading(yaw: f64) -> Rotation3<f64> {
     Rotation3::from_euler_angles(0.0, 0.0, yaw)
@@ -456,6 +535,28 @@ mod tests {
         let out_right = Vector3::new(0.0, -0.08, 0.05);
         assert!(in_box(&out_right, &o, 0.0, Side::Right, &min, &max));
         assert!(!in_box(&out_right, &o, 0.0, Side::Left, &min, &max));
+    }
+
+    #[test]
+    fn a_jumping_command_is_rolled_back_on_the_guarded_joints_only() {
+        use locoman_types::locoman::joint_command_t;
+        let mut g = StepGuard::new();
+        let mut cmd = joint_command_t::default();
+        assert!(!g.check(&mut cmd, &[0, 1, 2], 0.025));
+        cmd.q_des[1] = 0.02;
+        cmd.q_des[5] = 1.0;
+        assert!(!g.check(&mut cmd, &[0, 1, 2], 0.025));
+        cmd.q_des[1] = 0.2;
+        cmd.tau_ff[1] = 9.0;
+        cmd.q_des[5] = 2.0;
+        assert!(g.check(&mut cmd, &[0, 1, 2], 0.025));
+        assert_eq!(
+            (cmd.q_des[1], cmd.tau_ff[1], cmd.q_des[5]),
+            (0.02, 0.0, 2.0)
+        );
+        cmd.q_des[2] = f64::NAN;
+        assert!(g.check(&mut cmd, &[0, 1, 2], 0.025));
+        assert_eq!(cmd.q_des[2], 0.0);
     }
 
     #[test]

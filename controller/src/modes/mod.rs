@@ -28,6 +28,7 @@
 //! ```text
 //!  STANCE ──► SINGLE_FOOT_MANIPULATION (right or left)    entry and exit: [`manipulation`]
 //!         ──► SINGLE_GRIPPER_MANIPULATION (right or left)
+//!         ──► LOCO_MANIPULATION (right or left)           trot holding a gripper's orientation
 //! ```
 //!
 //! A request that is not allowed now is refused with a reason on the status, never half
@@ -35,6 +36,7 @@
 //! (`manipulation.min_dwell`), from a mode other than stance, or while a transition runs.
 
 mod damping;
+mod loco_manipulation;
 mod locomotion;
 pub mod manipulation;
 mod passive;
@@ -48,6 +50,7 @@ mod task_stack;
 pub mod three_legged;
 
 pub use damping::{Damping, DampingReason};
+pub use loco_manipulation::LocoManipulation;
 pub use locomotion::Locomotion;
 pub use manipulation::ManipulationConfig;
 pub use passive::Passive;
@@ -266,6 +269,7 @@ modes! {
     Locomotion,
     SingleFoot,
     SingleGripper,
+    LocoManipulation,
     /// A safety check failed; commands are disabled until a new stance request.
     Damping,
 }
@@ -280,6 +284,7 @@ impl Mode {
                 | ModeId::Locomotion
                 | ModeId::SingleFootManipulation
                 | ModeId::SingleGripperManipulation
+                | ModeId::LocoManipulation
         )
     }
 

@@ -136,14 +136,20 @@ impl ModeHooks for SingleFoot {
         tasks: &mut TaskStack,
     ) -> Step {
         let out = self.legs.step(ctx);
-        let mut note = None;
+        let mut note = self.legs.take_note();
+        if note.is_some() {
+            // Rolled back: the target stops where the reference is.
+            if let Some(f) = self.target.as_mut() {
+                f.target = f.position;
+            }
+        }
         if self.legs.stage == Stage::Hold {
             let m = &ctx.cfg.manipulation;
             if self.target.is_none() {
                 self.origin = self.legs.foot.0;
                 self.target = Some(Follower::at(self.legs.foot.0));
             }
-            note = self.take_increment(ctx);
+            note = self.take_increment(ctx).or(note);
             let m_speed = (m.ee_speed, m.ee_acceleration);
             if let Some(f) = self.target.as_mut() {
                 let r = f.step(ctx.dt, m_speed.0, m_speed.1);
@@ -178,7 +184,8 @@ impl ModeHooks for SingleFoot {
     }
 
     /// Stance once the exit is over.
-    fn finish(&mut self, ctx: &mut TickContext<'_>, _: &mut joint_command_t) -> Option<Mode> {
+    fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
+        self.legs.guard_command(ctx, cmd);
         (self.legs.stage == Stage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }
 }

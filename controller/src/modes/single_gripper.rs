@@ -175,7 +175,14 @@ impl ModeHooks for SingleGripper {
         };
         let max_move = m.gripper_rate * ctx.dt;
         self.opening += (wanted - self.opening).clamp(-max_move, max_move);
-        let mut note = None;
+        let mut note = self.legs.take_note();
+        if note.is_some() {
+            // Rolled back: the targets stop where the references are.
+            if let (Some(p), Some(r)) = (self.position.as_mut(), self.rotation.as_mut()) {
+                p.target = p.position;
+                r.target = r.rotation;
+            }
+        }
         let mut gripper_refs = None;
         if self.legs.stage == Stage::Hold {
             if self.position.is_none() {
@@ -185,7 +192,7 @@ impl ModeHooks for SingleGripper {
                 self.position = Some(Follower::at(p));
                 self.rotation = Some(RotationFollower::at(R));
             }
-            note = self.take_increment(ctx);
+            note = self.take_increment(ctx).or(note);
             let m = &ctx.cfg.manipulation;
             if let (Some(p), Some(r)) = (self.position.as_mut(), self.rotation.as_mut()) {
                 gripper_refs = Some((
@@ -230,7 +237,8 @@ impl ModeHooks for SingleGripper {
     }
 
     /// Stance once the exit is over.
-    fn finish(&mut self, ctx: &mut TickContext<'_>, _: &mut joint_command_t) -> Option<Mode> {
+    fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
+        self.legs.guard_command(ctx, cmd);
         (self.legs.stage == Stage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }
 }

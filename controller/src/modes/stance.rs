@@ -11,8 +11,8 @@ use nalgebra::{Rotation3, Vector3};
 
 use super::stand_up::rise_command;
 use super::{
-    Drive, Locomotion, Mode, ModeHooks, Phase, Phases, Request, SingleFoot, SingleGripper, Step,
-    TaskStack, TickContext, Traits,
+    Drive, LocoManipulation, Locomotion, Mode, ModeHooks, Phase, Phases, Request, SingleFoot,
+    SingleGripper, Step, TaskStack, TickContext, Traits,
 };
 use crate::estimation::EstimatorKind;
 
@@ -84,7 +84,9 @@ impl ModeHooks for Stance {
                 true,
             ),
             ModeId::Locomotion => Request::Wait,
-            ModeId::SingleFootManipulation | ModeId::SingleGripperManipulation => {
+            ModeId::SingleFootManipulation
+            | ModeId::SingleGripperManipulation
+            | ModeId::LocoManipulation => {
                 if !self.phases.finished() || self.phases.elapsed() < ctx.cfg.manipulation.min_dwell
                 {
                     return Request::Refuse(
@@ -96,10 +98,19 @@ impl ModeHooks for Stance {
                 }
                 let side = ctx.user.side;
                 let m = &ctx.cfg.manipulation;
-                let mode = if req == ModeId::SingleFootManipulation {
-                    Mode::SingleFoot(SingleFoot::enter(m, side, self.p_des, self.rpy_des))
-                } else {
-                    Mode::SingleGripper(SingleGripper::enter(m, side, self.p_des, self.rpy_des))
+                let mode = match req {
+                    ModeId::SingleFootManipulation => {
+                        Mode::SingleFoot(SingleFoot::enter(m, side, self.p_des, self.rpy_des))
+                    }
+                    ModeId::SingleGripperManipulation => {
+                        Mode::SingleGripper(SingleGripper::enter(m, side, self.p_des, self.rpy_des))
+                    }
+                    _ => Mode::LocoManipulation(LocoManipulation::enter(
+                        m,
+                        side,
+                        self.p_des,
+                        self.rpy_des,
+                    )),
                 };
                 Request::Enter(mode, true)
             }

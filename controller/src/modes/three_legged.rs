@@ -9,8 +9,11 @@
 use locoman_types::joints::{Arm, Leg, Side};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
-use super::manipulation::{heading, mirrored_foothold, move_between, smooth, ManipulationConfig};
+use super::manipulation::{
+    heading, mirrored_foothold, move_between, smooth, ManipulationConfig, StepGuard, ROLLED_BACK,
+};
 use super::{Reference, TickContext};
+use locoman_types::locoman::joint_command_t;
 
 /// A stage of the entry, the manipulation itself (HOLD) or the exit.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -102,6 +105,10 @@ pub struct ThreeLegged {
     home_z: f64,
     /// [`Self::progress`] at the last step (for the status, which has no context).
     pub progress_cached: f64,
+    /// The lifted leg's and its arm's last good command, and whether the last one was
+    /// rolled back to it (reported with the next tick).
+    pub guard: StepGuard,
+    pub rolled_back: bool,
 }
 
 /// The world positions of the four feet from the estimate and the leg kinematics.
@@ -144,6 +151,8 @@ impl ThreeLegged {
             rezero: Rezero::NotYet,
             home_z: p.z,
             progress_cached: 0.0,
+            guard: StepGuard::new(),
+            rolled_back: false,
         }
     }
 
@@ -377,5 +386,28 @@ impl ThreeLegged {
             plan[self.leg.index()] = 0.0;
         }
         plan
+    }
+
+    /// The last word on a command: the lifted leg's and its arm's joints rolled back if they
+    /// jumped (see [`StepGuard`]).
+    /// Only in HOLD, where the operator moves the end effector; the stages' own moves are
+    /// smooth by construction, and a foot joining or leaving the stance set changes its
+    /// joints' commands by design.
+    pub fn guard_command(&mut self, ctx: &TickContext<'_>, cmd: &mut joint_command_t) {
+        if self.stage != Stage::Hold {
+            self.guard.reset();
+            return;
+        }
+        let l = self.leg.first_joint();
+        let a = self.arm().first_joint();
+        let joints = [l, l + 1, l + 2, a, a + 1, a + 2];
+        self.rolled_back = self
+            .guard
+            .check(cmd, &joints, ctx.cfg.manipulation.max_joint_step);
+    }
+
+    /// The status note of a rolled-back command, once.
+    pub fn take_note(&mut self) -> Option<&'static str> {
+        std::mem::take(&mut self.rolled_back).then_some(ROLLED_BACK)
     }
 }
