@@ -370,7 +370,7 @@ impl StepGuard {
         let jumped = self.last.is_some_and(|(q, _, _)| {
             joints
                 .iter()
-                .any(|&j| (cmd.q_des[j] - q[j]).abs().is_nan_or_above(max_step))
+                .any(|&j| beyond((cmd.q_des[j] - q[j]).abs(), max_step))
         });
         if jumped {
             if let Some((q, qd, tau)) = self.last {
@@ -386,15 +386,9 @@ impl StepGuard {
     }
 }
 
-/// `x > limit`, or NaN.
-trait NanOrAbove {
-    fn is_nan_or_above(self, limit: f64) -> bool;
-}
-
-impl NanOrAbove for f64 {
-    fn is_nan_or_above(self, limit: f64) -> bool {
-        self.is_nan() || self > limit
-    }
+/// `x > limit`, or `x` NaN.
+fn beyond(x: f64, limit: f64) -> bool {
+    x.is_nan() || x > limit
 }
 
 /// The status message of a rolled-back command.
