@@ -25,7 +25,7 @@
 //! - **Stance** (each STANCE segment, the first [`ReportOptions::stance_settle_s`] skipped):
 //!   mean of `z − nominal` (signed), max `|z − nominal|`, max `|roll|` and `|pitch|` (ZYX
 //!   Euler angles of the truth orientation, degrees).
-//! - **Locomotion intervals**: inside each LOCOMOTION segment, the pieces where the command
+//! - **Locomotion intervals**: inside each LOCOMOTION (or LOCO_MANIPULATION) segment, the pieces where the command
 //!   (the last `LOCOMAN_USER` at or before that time; velocities compared exactly) stays the
 //!   same for at least [`ReportOptions::min_command_hold_s`]; each is evaluated after skipping
 //!   [`ReportOptions::command_settle_s`] from its start (segment start or command change).

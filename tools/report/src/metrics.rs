@@ -480,7 +480,12 @@ fn locomotion_metrics(
     opts: &ReportOptions,
 ) -> Vec<LocomotionMetrics> {
     let mut out = Vec::new();
-    for (k, span) in spans_of(runs, FsmId::Locomotion).enumerate() {
+    // Loco-manipulation trots too: its intervals count as locomotion.
+    let trotting = runs
+        .iter()
+        .filter(|r| r.0 == FsmId::Locomotion.code() || r.0 == FsmId::LocoManipulation.code())
+        .map(|r| r.1);
+    for (k, span) in trotting.enumerate() {
         for (piece, cmd) in command_pieces(&data.user, span) {
             let Some(cmd) = cmd else { continue };
             if piece.end_us - piece.start_us < us(opts.min_command_hold_s) {

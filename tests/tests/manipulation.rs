@@ -1,0 +1,561 @@
+//! Acceptance of the three-legged manipulation modes (single foot and single gripper, right
+//! and left) in MuJoCo under the realistic sim profile, over the seeds of
+//! `locoman_tests::sweep` (`LOCOMAN_SEEDS`; 20 here by default), closed loop and lockstep, in
+//! process. Each variant runs its scenario from `controller/scenarios/`: stand, enter the mode,
+//! step the end effector's target 10 cm along each axis (and 30° about each axis for a
+//! gripper), each step held 2.5 s and taken back, then back to stance.
+//!
+//! Figures against the simulator's truth: the mode's world frame (the estimator's) is tied to
+//! the simulator's at the instant the kinematic estimator restarts (their poses then), and
+//! every estimate and target is carried into the simulator's frame by that one transform.
+//! - tracking: at the end of each 2.5 s hold, the end effector's true position (and
+//!   orientation) against the target the operator set;
+//! - torso drift: the trunk's true position through the manipulation against where it was
+//!   when the manipulation began;
+//! - the kinematic (Procrustes) estimator: its pose against the true one while it runs.
+//!
+//! Each test prints its table per seed and writes `target/tmp/sweeps/<name>.json`; every limit
+//! stands next to the worst figure it guards (`worst …`).
+
+use std::path::Path;
+
+use locoman_tests::closed_loop::ClosedLoop;
+use locoman_tests::sweep::{seeds_or, Figures};
+use locoman_tests::timeline::{largest_step, Timeline};
+use locoman_types::channels;
+use locoman_types::locoman::{
+    controller_status_t, estimator_state_t, sim_truth_t, user_command_t, wbic_debug_t,
+};
+use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
+
+const URL: &str = "udpm://239.255.76.67:7667?ttl=0";
+/// How long before the next step a hold's steady state is read, s.
+const SETTLED_BEFORE: f64 = 0.1;
+
+fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
+    UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
+}
+
+/// What a run's log holds for these figures.
+#[derive(Default)]
+struct Run {
+    /// (utime, fsm_state, last_error) at every change.
+    statuses: Vec<(i64, i8, String)>,
+    /// Truth by state seq: utime, trunk pose, the end effector's pose (foot or gripper).
+    truth: Vec<(i64, i64, Isometry3<f64>, Vector3<f64>, UnitQuaternion<f64>)>,
+    /// Kinematic estimates: (state_seq, pose).
+    kinematic: Vec<(i64, Isometry3<f64>)>,
+    /// The end-effector task's reference: (state_seq, position or rotation vector).
+    reference: Vec<(i64, Vector3<f64>)>,
+    reference_rotation: Vec<(i64, Vector3<f64>)>,
+}
+
+fn read(log: &Path, task: &str, rotation_task: &str, effector: Effector) -> Run {
+    let mut r = lcm::log::Reader::open(log).expect("log");
+    let mut run = Run::default();
+    while let Some(ev) = r.read_event().expect("log event") {
+        match ev.channel.as_str() {
+            channels::STATUS => {
+                let s: controller_status_t = ev.decode().expect("status");
+                if run
+                    .statuses
+                    .last()
+                    .is_none_or(|l| (l.1, &l.2) != (s.fsm_state, &s.last_error))
+                {
+                    run.statuses.push((s.utime, s.fsm_state, s.last_error));
+                }
+            }
+            channels::SIM_TRUTH => {
+                let t: sim_truth_t = ev.decode().expect("truth");
+                let trunk = Isometry3::from_parts(
+                    Translation3::from(Vector3::from(t.position)),
+                    quat(t.orientation),
+                );
+                let (p, q) = match effector {
+                    Effector::Foot(k) => (
+                        Vector3::from(t.foot_position[k]),
+                        UnitQuaternion::identity(),
+                    ),
+                    Effector::Gripper(a) => (
+                        Vector3::from(t.gripper_position[a]),
+                        quat(t.gripper_orientation[a]),
+                    ),
+                };
+                run.truth.push((t.state_seq, t.utime, trunk, p, q));
+            }
+            channels::ESTIMATE => {
+                let e: estimator_state_t = ev.decode().expect("estimate");
+                if e.estimator == estimator_state_t::ESTIMATOR_KINEMATIC {
+                    let pose = Isometry3::from_parts(
+                        Translation3::from(Vector3::from(e.position)),
+                        quat(e.orientation),
+                    );
+                    run.kinematic.push((e.state_seq, pose));
+                }
+            }
+            channels::WBIC => {
+                let d: wbic_debug_t = ev.decode().expect("wbic debug");
+                for (i, name) in d.task_names.iter().enumerate() {
+                    let x = Vector3::new(d.x_des[i][0], d.x_des[i][1], d.x_des[i][2]);
+                    if name == task {
+                        run.reference.push((d.state_seq, x));
+                    } else if name == rotation_task {
+                        run.reference_rotation.push((d.state_seq, x));
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    run
+}
+
+#[derive(Clone, Copy)]
+enum Effector {
+    Foot(usize),
+    Gripper(usize),
+}
+
+/// The figures of one run of a three-legged variant.
+struct Measured {
+    entered: bool,
+    returned: bool,
+    damped: bool,
+    max_position_error: f64,
+    max_angle_error_deg: f64,
+    max_torso_drift: f64,
+    estimator_position_error: f64,
+    estimator_angle_error_deg: f64,
+}
+
+/// Figures of a run: `holds` are the times (s) at which a hold ends.
+fn measure(run: &Run, mode_fsm: i8, holds: &[f64]) -> Measured {
+    let entered = run.statuses.iter().any(|s| s.1 == mode_fsm);
+    let left_at = run
+        .statuses
+        .iter()
+        .skip_while(|s| s.1 != mode_fsm)
+        .find(|s| s.1 != mode_fsm)
+        .map(|s| (s.0, s.1));
+    let returned = left_at.is_some_and(|(_, f)| f == controller_status_t::FSM_STANCE);
+    let damped = run
+        .statuses
+        .iter()
+        .any(|s| s.1 == controller_status_t::FSM_DAMPING);
+    let truth_at = |seq: i64| run.truth.iter().find(|t| t.0 == seq);
+    // The estimator's world tied to the simulator's at the kinematic estimator's restart.
+    let (seq0, est0) = run.kinematic[0];
+    let t0 = truth_at(seq0).expect("truth of the restart");
+    let align = t0.2 * est0.inverse();
+    let mut estimator_position_error: f64 = 0.0;
+    let mut estimator_angle_error_deg: f64 = 0.0;
+    for (seq, est) in &run.kinematic {
+        if let Some(t) = truth_at(*seq) {
+            let e = align * est;
+            estimator_position_error = estimator_position_error
+                .max((e.translation.vector - t.2.translation.vector).norm());
+            estimator_angle_error_deg =
+                estimator_angle_error_deg.max(e.rotation.angle_to(&t.2.rotation).to_degrees());
+        }
+    }
+    // Tracking at the end of each hold.
+    let mut max_position_error: f64 = 0.0;
+    let mut max_angle_error_deg: f64 = 0.0;
+    let seq_at = |t: f64| {
+        run.truth
+            .iter()
+            .rev()
+            .find(|x| x.1 as f64 * 1e-6 <= t)
+            .expect("truth at a hold's end")
+            .0
+    };
+    let first_hold = holds[0] - 2.5;
+    let hold_start = truth_at(seq_at(first_hold)).expect("truth").2;
+    let mut max_torso_drift: f64 = 0.0;
+    for t in &run.truth {
+        let time = t.1 as f64 * 1e-6;
+        if time >= first_hold && time <= *holds.last().expect("holds") {
+            max_torso_drift = max_torso_drift
+                .max((t.2.translation.vector - hold_start.translation.vector).norm());
+        }
+    }
+    for &end in holds {
+        let seq = seq_at(end - SETTLED_BEFORE);
+        let truth = truth_at(seq).expect("truth");
+        if let Some((_, x)) = run.reference.iter().find(|r| r.0 == seq) {
+            let target = align * nalgebra::Point3::from(*x);
+            max_position_error = max_position_error.max((target.coords - truth.3).norm());
+        }
+        if let Some((_, w)) = run.reference_rotation.iter().find(|r| r.0 == seq) {
+            let target = align.rotation * UnitQuaternion::from_scaled_axis(*w);
+            max_angle_error_deg = max_angle_error_deg.max(target.angle_to(&truth.4).to_degrees());
+        }
+    }
+    Measured {
+        entered,
+        returned,
+        damped,
+        max_position_error,
+        max_angle_error_deg,
+        max_torso_drift,
+        estimator_position_error,
+        estimator_angle_error_deg,
+    }
+}
+
+/// The scenario for `side` (the shipped one is for the right side; the left mirrors y).
+fn scenario_for(text: &str, left: bool) -> String {
+    if !left {
+        return text.to_owned();
+    }
+    let mut out = String::new();
+    for line in text.lines() {
+        let line = line.replace("side = \"right\"", "side = \"left\"");
+        let line = if let Some(rest) = line.strip_prefix("ee_delta = { right = [") {
+            let v: Vec<f64> = rest
+                .trim_end_matches("] }")
+                .split(',')
+                .map(|x| x.trim().parse().expect("a number"))
+                .collect();
+            // Mirror about the sagittal plane: y, roll and yaw change sign.
+            format!(
+                "ee_delta = {{ left = [{}, {}, {}, {}, {}, {}] }}",
+                v[0], -v[1], v[2], -v[3], v[4], -v[5]
+            )
+        } else {
+            line
+        };
+        out.push_str(&line);
+        out.push('\n');
+    }
+    out
+}
+
+/// Ends of the holds: the times of the steps after each increment.
+fn hold_ends(scenario: &str) -> Vec<f64> {
+    let mut at = Vec::new();
+    let mut last = 0.0;
+    let mut after_delta = false;
+    for line in scenario.lines() {
+        if let Some(t) = line.strip_prefix("at = ") {
+            let t: f64 = t.trim().parse().expect("a time");
+            if after_delta {
+                at.push(t);
+            }
+            last = t;
+            after_delta = false;
+        }
+        if line.starts_with("ee_delta") {
+            after_delta = true;
+        }
+    }
+    let _ = last;
+    at
+}
+
+fn three_legged_sweep(name: &str, text: &str, left: bool, seconds: f64, effector: Effector) {
+    let scenario = scenario_for(text, left);
+    let holds = hold_ends(&scenario);
+    let gripper = matches!(effector, Effector::Gripper(_));
+    let (task, rotation_task, fsm) = match effector {
+        Effector::Foot(0) => (
+            "FR_foot_position",
+            "",
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+        ),
+        Effector::Foot(_) => (
+            "FL_foot_position",
+            "",
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+        ),
+        Effector::Gripper(0) => (
+            "FR_gripper_position",
+            "FR_gripper_orientation",
+            controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION,
+        ),
+        Effector::Gripper(_) => (
+            "FL_gripper_position",
+            "FL_gripper_orientation",
+            controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION,
+        ),
+    };
+    let mut f = Figures::new(
+        name,
+        &[
+            ("entered and returned", ""),
+            ("damped", ""),
+            ("tracking error", "m"),
+            ("orientation error", "°"),
+            ("torso drift", "m"),
+            ("estimator position error", "m"),
+            ("estimator angle error", "°"),
+            ("commanded torque step", "N·m"),
+            ("watchdog trips", ""),
+        ],
+    );
+    for seed in seeds_or(20) {
+        let o = f.run(seed, |sim, log| {
+            let mut run = ClosedLoop::new(URL, &scenario, seconds, log);
+            run.sim = sim;
+            run
+        });
+        let run = read(&o.log, task, rotation_task, effector);
+        let m = measure(&run, fsm, &holds);
+        let t = Timeline::of(&o.log);
+        f.push(
+            seed,
+            &[
+                f64::from(u8::from(m.entered && m.returned)),
+                f64::from(u8::from(m.damped)),
+                m.max_position_error,
+                m.max_angle_error_deg,
+                m.max_torso_drift,
+                m.estimator_position_error,
+                m.estimator_angle_error_deg,
+                largest_step(&t.tau),
+                f64::from(u8::from(!t.no_watchdog_trip())),
+            ],
+        );
+    }
+    f.print();
+    f.at_least("entered and returned", 1.0);
+    f.at_most("damped", 0.0);
+    f.at_most("watchdog trips", 0.0);
+    f.at_most("tracking error", 0.01);
+    if gripper {
+        f.at_most("orientation error", 5.0);
+    }
+    f.at_most("torso drift", 0.01);
+    f.at_most("estimator position error", 0.005);
+    f.at_most("estimator angle error", 1.0);
+    f.at_most("commanded torque step", 25.0);
+    let _ = user_command_t::MODE_NONE;
+}
+
+#[test]
+fn single_foot_right_over_20_seeds() {
+    three_legged_sweep(
+        "single-foot-right",
+        include_str!("../../controller/scenarios/single-foot.toml"),
+        false,
+        25.0,
+        Effector::Foot(0),
+    );
+}
+
+#[test]
+fn single_foot_left_over_20_seeds() {
+    three_legged_sweep(
+        "single-foot-left",
+        include_str!("../../controller/scenarios/single-foot.toml"),
+        true,
+        25.0,
+        Effector::Foot(1),
+    );
+}
+
+#[test]
+fn single_gripper_right_over_20_seeds() {
+    three_legged_sweep(
+        "single-gripper-right",
+        include_str!("../../controller/scenarios/single-gripper.toml"),
+        false,
+        45.0,
+        Effector::Gripper(0),
+    );
+}
+
+#[test]
+fn single_gripper_left_over_20_seeds() {
+    three_legged_sweep(
+        "single-gripper-left",
+        include_str!("../../controller/scenarios/single-gripper.toml"),
+        true,
+        45.0,
+        Effector::Gripper(1),
+    );
+}
+
+/// Figures of a loco-manipulation run: the gripper's true orientation against the one it had
+/// when the trot at the commanded speed began, over `window` (s).
+struct LocoMeasured {
+    entered: bool,
+    returned: bool,
+    damped: bool,
+    max_gripper_deviation_deg: f64,
+    distance: f64,
+}
+
+fn measure_loco(run: &Run, window: (f64, f64)) -> LocoMeasured {
+    let fsm = controller_status_t::FSM_LOCO_MANIPULATION;
+    let entered = run.statuses.iter().any(|s| s.1 == fsm);
+    let returned = run
+        .statuses
+        .iter()
+        .skip_while(|s| s.1 != fsm)
+        .find(|s| s.1 != fsm)
+        .is_some_and(|s| s.1 == controller_status_t::FSM_STANCE);
+    let damped = run
+        .statuses
+        .iter()
+        .any(|s| s.1 == controller_status_t::FSM_DAMPING);
+    let inside: Vec<_> = run
+        .truth
+        .iter()
+        .filter(|t| {
+            let s = t.1 as f64 * 1e-6;
+            s >= window.0 && s <= window.1
+        })
+        .collect();
+    let start = inside.first().expect("truth in the window");
+    let end = inside.last().expect("truth in the window");
+    let max_gripper_deviation_deg = inside
+        .iter()
+        .map(|t| t.4.angle_to(&start.4).to_degrees())
+        .fold(0.0, f64::max);
+    LocoMeasured {
+        entered,
+        returned,
+        damped,
+        max_gripper_deviation_deg,
+        distance: (end.2.translation.vector - start.2.translation.vector).xy().norm(),
+    }
+}
+
+fn loco_manipulation_sweep(name: &str, left: bool) {
+    let text = include_str!("../../controller/scenarios/loco-manipulation.toml");
+    let scenario = scenario_for(text, left);
+    let arm = usize::from(left);
+    // The trot at 0.2 m/s from 7.5 s: evaluated from 1 s after the command to its end.
+    let window = (8.5, 33.5);
+    let mut f = Figures::new(
+        name,
+        &[
+            ("entered and returned", ""),
+            ("damped", ""),
+            ("gripper orientation deviation", "°"),
+            ("distance trotted", "m"),
+            ("mean forward error", "m/s"),
+            ("RMS forward error", "m/s"),
+            ("RMS lateral error", "m/s"),
+            ("commanded torque step", "N·m"),
+            ("watchdog trips", ""),
+        ],
+    );
+    for seed in seeds_or(20) {
+        let o = f.run(seed, |sim, log| {
+            let mut run = ClosedLoop::new(URL, &scenario, 39.0, log);
+            run.sim = sim;
+            run
+        });
+        let run = read(&o.log, "", "", Effector::Gripper(arm));
+        let m = measure_loco(&run, window);
+        let r = o.report(0.28);
+        let l = r
+            .locomotion
+            .iter()
+            .find(|l| l.command[0] == 0.2)
+            .expect("the 0.2 m/s interval");
+        let t = Timeline::of(&o.log);
+        f.push(
+            seed,
+            &[
+                f64::from(u8::from(m.entered && m.returned)),
+                f64::from(u8::from(m.damped)),
+                m.max_gripper_deviation_deg,
+                m.distance,
+                l.mean_forward_velocity_error_mps,
+                l.rms_forward_velocity_error_mps,
+                l.rms_lateral_velocity_error_mps,
+                largest_step(&t.tau),
+                f64::from(u8::from(!t.no_watchdog_trip())),
+            ],
+        );
+    }
+    f.print();
+    f.at_least("entered and returned", 1.0);
+    f.at_most("damped", 0.0);
+    f.at_most("watchdog trips", 0.0);
+    f.at_most("gripper orientation deviation", 5.0);
+    f.at_least("distance trotted", 5.0);
+    // As for plain trot (tests/sweeps.rs).
+    f.abs_at_most("mean forward error", 0.008);
+    f.at_most("RMS forward error", 0.045);
+    f.at_most("RMS lateral error", 0.14);
+    f.at_most("commanded torque step", 25.0);
+}
+
+#[test]
+fn loco_manipulation_right_over_20_seeds() {
+    loco_manipulation_sweep("loco-manipulation-right", false);
+}
+
+#[test]
+fn loco_manipulation_left_over_20_seeds() {
+    loco_manipulation_sweep("loco-manipulation-left", true);
+}
+
+#[test]
+fn refused_requests_say_why_and_nothing_moves() {
+    let scenario = include_str!("../../controller/scenarios/refusals.toml");
+    let f = Figures::new("refusals", &[("seed", "")]);
+    let seed = seeds_or(1)[0];
+    let o = f.run(seed, |sim, log| {
+        let mut run = ClosedLoop::new(URL, scenario, 14.0, log);
+        run.sim = sim;
+        run
+    });
+    let run = read(&o.log, "", "", Effector::Foot(0));
+    // Each refusal, at its time, in the state it was asked in.
+    let status_after = |t: f64| {
+        run.statuses
+            .iter()
+            .rev()
+            .find(|s| (s.0 as f64) * 1e-6 <= t + 0.01)
+            .expect("a status")
+            .clone()
+    };
+    for (at, fsm, needle) in [
+        (2.2, controller_status_t::FSM_STANCE, "too soon after entering stance"),
+        (4.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "during the entry transition"),
+        (4.3, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "during a transition"),
+        (6.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "outside its workspace"),
+        (7.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "larger than manipulation.max_ee_step"),
+        (8.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "outside its workspace"),
+        (8.5, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "a foot has no orientation"),
+        (9.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "passes through stance"),
+    ] {
+        let s = status_after(at);
+        assert_eq!(s.1, fsm, "at {at} s: {s:?}");
+        assert!(s.2.contains(needle), "at {at} s: {:?} lacks {needle:?}", s.2);
+    }
+    // The foot did not move while its targets were refused (truth, 5.9 to 9.4 s).
+    let foot = |t: f64| {
+        run.truth
+            .iter()
+            .find(|x| x.1 as f64 * 1e-6 >= t)
+            .expect("truth")
+            .3
+    };
+    let still = (5.9..9.4)
+        .step_by_f64(0.1)
+        .map(|t| (foot(t) - foot(5.9)).norm())
+        .fold(0.0, f64::max);
+    println!("foot moved at most {:.2} mm while its targets were refused", still * 1e3);
+    assert!(still < 0.002, "the foot moved {still} m");
+    // And the mode was left properly afterwards.
+    assert_eq!(run.statuses.last().expect("statuses").1, controller_status_t::FSM_STANCE);
+    assert!(!run.statuses.iter().any(|s| s.1 == controller_status_t::FSM_DAMPING));
+}
+
+/// `a..b` in steps of `step`.
+trait StepByF64 {
+    fn step_by_f64(self, step: f64) -> Vec<f64>;
+}
+
+impl StepByF64 for std::ops::Range<f64> {
+    fn step_by_f64(self, step: f64) -> Vec<f64> {
+        let n = ((self.end - self.start) / step).floor() as usize;
+        (0..=n).map(|k| self.start + k as f64 * step).collect()
+    }
+}
