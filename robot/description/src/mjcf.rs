@@ -7,6 +7,9 @@
 //! mass properties as `fullinertia` (`inertiafromgeom="false"`, so geoms add no mass), one hinge
 //! per joint named as in the URDF with its limits, and the URDF collision shapes as geoms.
 //! With [`RobotMjcf::sites`] every [`Frame`](crate::Frame) becomes a site of the same name.
+//! What the URDF does not have is added as MJCF text: parts inside a robot body
+//! ([`RobotMjcf::attachments`], their actuators [`RobotMjcf::extra_actuators`]) and the scene
+//! around the robot ([`World::scene`]).
 //!
 //! # Orders and conventions
 //!
@@ -16,6 +19,9 @@
 //!   [`mujoco_order`] gives, for each MuJoCo body after the world body, the description body;
 //!   MuJoCo hinge joint `j` (after the free joint) belongs to MuJoCo body `j + 1`, and
 //!   [`mujoco_joint_index`] gives each description joint's place among MuJoCo's hinges.
+//!   Attachments with joints of their own take their depth-first places among them too (a
+//!   finger's hinge right after its link's), which these maps do not count: look joints up
+//!   by name then.
 //! - Actuators (with [`RobotMjcf::actuators`]) are declared in description order, so `ctrl[k]`
 //!   drives joint `k` (the message index for LocoMan) whatever MuJoCo's body order is.
 //! - The free joint (`<freejoint name="base"/>`) has `qpos` = (position, quaternion w x y z) of
@@ -44,6 +50,9 @@ pub struct World {
     /// Contact softness of the floor, MuJoCo `solref` (time constant s, damping ratio).
     /// Default `None`: not written, so MuJoCo's default (0.02, 1) applies.
     pub floor_solref: Option<[f64; 2]>,
+    /// MJCF elements of the scene (tables, objects), put into the world body after the robot
+    /// so that the robot's bodies and its free joint come first. Default empty.
+    pub scene: String,
 }
 
 impl Default for World {
@@ -53,6 +62,7 @@ impl Default for World {
             gravity: [0.0, 0.0, -9.81],
             floor_friction: [1.0, 0.005, 0.0001],
             floor_solref: None,
+            scene: String::new(),
         }
     }
 }
@@ -91,6 +101,7 @@ impl World {
         );
         xml.push_str(bodies);
         xml.push('\n');
+        xml.push_str(&self.scene);
         let _ = writeln!(xml, "  </worldbody>");
         xml.push_str(tail);
         let _ = writeln!(xml, "</mujoco>");
@@ -147,6 +158,13 @@ pub struct RobotMjcf {
     /// Emit a `<motor>` per joint, named as the joint, in description order, with
     /// `ctrlrange` = ± the joint's effort limit (default true).
     pub actuators: bool,
+    /// MJCF elements for parts the URDF does not have (a gripper's finger on its own hinge),
+    /// by the name of the body they go into: written inside that body after its geoms and
+    /// sites, before its child bodies. Default empty.
+    pub attachments: Vec<(String, String)>,
+    /// `<actuator>` children written after the joints' motors (so `ctrl[k]` still drives
+    /// joint `k`), e.g. for the joints of [`RobotMjcf::attachments`]. Default empty.
+    pub extra_actuators: String,
 }
 
 impl Default for RobotMjcf {
@@ -164,6 +182,8 @@ impl Default for RobotMjcf {
             self_collisions: false,
             sites: false,
             actuators: true,
+            attachments: Vec::new(),
+            extra_actuators: String::new(),
         }
     }
 }
@@ -360,6 +380,11 @@ fn write_body(xml: &mut String, desc: &Description, opts: &RobotMjcf, b: usize, 
             );
         }
     }
+    for (name, part) in &opts.attachments {
+        if *name == body.name {
+            xml.push_str(part);
+        }
+    }
     for (c, child) in desc.bodies.iter().enumerate() {
         if child.parent == Some(b) {
             write_body(xml, desc, opts, c, depth + 1);
@@ -374,9 +399,10 @@ fn write_body(xml: &mut String, desc: &Description, opts: &RobotMjcf, b: usize, 
 pub fn document(desc: &Description, world: &World, opts: &RobotMjcf) -> String {
     let head = "  <compiler angle=\"radian\" autolimits=\"true\" inertiafromgeom=\"false\"/>\n";
     let mut tail = String::new();
-    if opts.actuators && desc.num_joints() > 0 {
+    if (opts.actuators && desc.num_joints() > 0) || !opts.extra_actuators.is_empty() {
         let _ = writeln!(tail, "  <actuator>");
-        for joint in desc.bodies.iter().filter_map(|b| b.joint.as_ref()) {
+        let joints = desc.bodies.iter().filter_map(|b| b.joint.as_ref());
+        for joint in joints.filter(|_| opts.actuators) {
             let e = joint.limits.effort;
             let range = if e.is_finite() {
                 format!(" ctrlrange=\"{} {}\"", num(-e), num(e))
@@ -389,6 +415,7 @@ pub fn document(desc: &Description, world: &World, opts: &RobotMjcf) -> String {
                 joint.name
             );
         }
+        tail.push_str(&opts.extra_actuators);
         let _ = writeln!(tail, "  </actuator>");
     }
     if opts.imu_frame.is_some() {
@@ -516,6 +543,40 @@ mod tests {
         assert_eq!(model.geom_solref()[floor], [0.03, 0.8]);
         let plain = document(&desc, &World::default(), &RobotMjcf::default());
         assert!(!plain.contains("frictionloss") && !plain.contains("solref"));
+    }
+
+    #[test]
+    fn attachments_their_actuators_and_the_scene_land_where_they_are_named() {
+        let desc = Description::locoman();
+        let world = World {
+            scene: "    <body name=\"box\" pos=\"1 0 0.1\"><freejoint/><inertial pos=\"0 0 0\" mass=\"1\" diaginertia=\"0.01 0.01 0.01\"/><geom type=\"box\" size=\"0.1 0.1 0.1\"/></body>\n".into(),
+            ..World::default()
+        };
+        let opts = RobotMjcf {
+            attachments: vec![(
+                "FR_arm_link3".into(),
+                "<body name=\"extra\"><joint name=\"extra\" axis=\"1 0 0\"/><inertial pos=\"0 0 0\" mass=\"0.01\" diaginertia=\"1e-6 1e-6 1e-6\"/></body>\n".into(),
+            )],
+            extra_actuators: "    <motor name=\"extra\" joint=\"extra\"/>\n".into(),
+            ..RobotMjcf::default()
+        };
+        let xml = document(&desc, &world, &opts);
+        let model = MjModel::from_xml_string(&xml).unwrap_or_else(|e| panic!("{e}\n{xml}"));
+        let body = |name| model.name_to_id(MjtObjBase::mjOBJ_BODY, name).unwrap();
+        assert_eq!(
+            model.body_parentid()[body("extra")] as usize,
+            body("FR_arm_link3")
+        );
+        // The robot's joints and motors first; the extra motor after them.
+        let n = desc.num_joints();
+        assert_eq!(model.ffi().nu as usize, n + 1);
+        let extra = model.name_to_id(MjtObjBase::mjOBJ_JOINT, "extra").unwrap();
+        assert_eq!(model.actuator_trnid()[n][0] as usize, extra);
+        // The scene's body after the robot's, its free joint after the robot's.
+        assert_eq!(body("trunk"), 1);
+        assert_eq!(model.jnt_qposadr()[0], 0);
+        assert!(body("box") > body("extra"));
+        assert_eq!(model.body_parentid()[body("box")], 0);
     }
 
     #[test]

@@ -14,6 +14,33 @@ pub struct Inertia {
     pub inertia: Matrix3<f64>,
 }
 
+impl Inertia {
+    /// What is left of these mass properties when `part` (in the same frame, lighter) is taken
+    /// away: the body that, combined with `part` again, has exactly these mass, centre of mass
+    /// and inertia (parallel-axis theorem). `None` when `part` is not lighter or the rest
+    /// would not be a physical inertia (a principal moment not positive, or the triangle
+    /// inequality broken).
+    pub fn without(&self, part: &Inertia) -> Option<Inertia> {
+        let mass = self.mass - part.mass;
+        if mass.is_nan() || mass <= 0.0 {
+            return None;
+        }
+        let com = (self.com * self.mass - part.com * part.mass) / mass;
+        // Both inertias about the rest's centre of mass, then the difference.
+        let about_com = |x: &Inertia| {
+            let d = x.com - com;
+            x.inertia + x.mass * (Matrix3::identity() * d.norm_squared() - d * d.transpose())
+        };
+        let inertia = about_com(self) - about_com(part);
+        let m = inertia.symmetric_eigenvalues();
+        let physical = m.iter().all(|&v| v > 0.0)
+            && m[0] + m[1] >= m[2]
+            && m[1] + m[2] >= m[0]
+            && m[2] + m[0] >= m[1];
+        physical.then_some(Inertia { mass, com, inertia })
+    }
+}
+
 /// Limits of a revolute joint, from the URDF `<limit>`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct JointLimits {
@@ -101,4 +128,39 @@ pub struct Collision {
     /// Pose of the geometry in the body's frame.
     pub placement: Isometry3<f64>,
     pub shape: Shape,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_part_taken_away_and_added_back_gives_the_whole() {
+        let whole = Inertia {
+            mass: 0.061,
+            com: Vector3::new(0.0, 0.0, 0.02),
+            inertia: Matrix3::from_diagonal(&Vector3::new(1.578e-5, 1.718e-5, 5.47e-6)),
+        };
+        let part = Inertia {
+            mass: 0.005,
+            com: Vector3::new(0.001, 0.016, 0.04),
+            inertia: Matrix3::new(6.8e-7, 1e-8, 0.0, 1e-8, 6.7e-7, 2e-8, 0.0, 2e-8, 1.8e-7),
+        };
+        let rest = whole.without(&part).expect("a physical rest");
+        let again = crate::combine(&rest, &part);
+        assert!((again.mass - whole.mass).abs() < 1e-15);
+        assert!((again.com - whole.com).norm() < 1e-15);
+        assert!((again.inertia - whole.inertia).abs().max() < 1e-18);
+        // Heavier than the whole, or more inertia than the whole has: nothing physical is left.
+        let heavy = Inertia {
+            mass: 0.07,
+            ..part.clone()
+        };
+        assert!(whole.without(&heavy).is_none());
+        let far = Inertia {
+            com: Vector3::new(0.0, 0.5, 0.02),
+            ..part
+        };
+        assert!(whole.without(&far).is_none());
+    }
 }
