@@ -109,6 +109,10 @@ impl World {
     }
 }
 
+/// Visualisation group of the frame sites ([`RobotMjcf::sites`]): one that MuJoCo's renderer
+/// hides by default (it shows groups 0 to 2), so that pictures show the geoms only.
+pub const FRAME_SITE_GROUP: u8 = 4;
+
 /// Name of the IMU site (see [`RobotMjcf::imu_frame`]).
 pub const IMU_SITE: &str = "imu";
 /// Name of the IMU orientation sensor (`framequat` of [`IMU_SITE`], 4 values w x y z).
@@ -153,7 +157,8 @@ pub struct RobotMjcf {
     /// e.g. the floor). The stowed arms lie along the calves, so self-contact would need
     /// per-pair exclusions to be quiet.
     pub self_collisions: bool,
-    /// Emit a site for every frame, named as the frame (default false).
+    /// Emit a site for every frame, named as the frame, in [`FRAME_SITE_GROUP`] (default
+    /// false).
     pub sites: bool,
     /// Emit a `<motor>` per joint, named as the joint, in description order, with
     /// `ctrlrange` = ± the joint's effort limit (default true).
@@ -374,7 +379,7 @@ fn write_body(xml: &mut String, desc: &Description, opts: &RobotMjcf, b: usize, 
         for f in desc.frames.iter().filter(|f| f.body == b) {
             let _ = writeln!(
                 xml,
-                "{ind}  <site name=\"{}\"{} size=\"0.005\"/>",
+                "{ind}  <site name=\"{}\"{} size=\"0.005\" group=\"{FRAME_SITE_GROUP}\"/>",
                 f.name,
                 placement(&f.placement)
             );
