@@ -6,6 +6,8 @@
 #   scripts/run-sim.sh --profile ideal      perfect sensors and actuators (default: realistic,
 #                                           the real robot's sensor and actuator models)
 #   scripts/run-sim.sh --seed N             the realistic profile's randomisation (default 1)
+#   scripts/run-sim.sh --scene cube         a cube on a table in front of the robot (default:
+#                                           flat, the floor only)
 #   scripts/run-sim.sh --out DIR            where to write (default: target/run-sim/<date-time>)
 # Sets up and builds what is missing first. Writes DIR/run.lcmlog (every message of the run, in
 # the official LCM log format: lcm-logplayer and lcm-spy read it), DIR/summary.md and
@@ -19,6 +21,7 @@ scenario=controller/scenarios/default.toml
 config=controller/config/sim.toml
 profile=realistic
 seed=1
+scene=flat
 out=""
 while [ "$#" -gt 0 ]; do
   case "$1" in
@@ -28,8 +31,9 @@ while [ "$#" -gt 0 ]; do
     --config) config="$2"; shift ;;
     --profile) profile="$2"; shift ;;
     --seed) seed="$2"; shift ;;
+    --scene) scene="$2"; shift ;;
     --out) out="$2"; shift ;;
-    -h|--help) sed -n '2,13p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
     *) echo "run-sim: unknown argument $1 (try --help)" >&2; exit 2 ;;
   esac
   shift
@@ -38,6 +42,7 @@ done
 [ -f "$config" ] || { echo "run-sim: no configuration file $config" >&2; exit 2; }
 case "$profile" in ideal|realistic) ;; *) echo "run-sim: --profile is ideal or realistic, not $profile" >&2; exit 2 ;; esac
 [[ "$seed" =~ ^[0-9]+$ ]] || { echo "run-sim: --seed is a whole number, not $seed" >&2; exit 2; }
+case "$scene" in flat|cube) ;; *) echo "run-sim: --scene is flat or cube, not $scene" >&2; exit 2 ;; esac
 
 scripts/setup.sh
 echo "[run-sim] building (release)"
@@ -47,10 +52,10 @@ out="${out:-target/run-sim/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$out"
 # The scenario's last step plus two seconds to show where it ends.
 duration=$(awk -F= '/^[[:space:]]*at[[:space:]]*=/ { gsub(/[[:space:]]/, "", $2); t = $2 } END { print t + 2 }' "$scenario")
-echo "[run-sim] scenario $scenario ($duration s simulated, ${pacing#--}, sim profile $profile, seed $seed); output in $out"
+echo "[run-sim] scenario $scenario ($duration s simulated, ${pacing#--}, sim profile $profile, seed $seed, scene $scene); output in $out"
 
 export RUN_OUT="$out" RUN_PACING="$pacing" RUN_SCENARIO="$scenario" RUN_CONFIG="$config" RUN_DURATION="$duration"
-export RUN_PROFILE="$profile" RUN_SEED="$seed"
+export RUN_PROFILE="$profile" RUN_SEED="$seed" RUN_SCENE="$scene"
 start=$(date +%s%N)
 # Inside: the logger and the controller in the background, the simulation in the foreground;
 # then the controller (SIGTERM) and the logger (SIGINT) are stopped, in that order so that the
@@ -72,7 +77,7 @@ scripts/netns.sh bash -c '
   sleep 0.5
   sim=0
   target/release/locoman-sim "$RUN_PACING" --duration "$RUN_DURATION" --lcm-url "$url" \
-    --profile "$RUN_PROFILE" --seed "$RUN_SEED" \
+    --profile "$RUN_PROFILE" --seed "$RUN_SEED" --scene "$RUN_SCENE" \
     2> "$RUN_OUT/sim.log" || sim=$?
   # stop PID SIGNAL: sends the signal (the process may have ended already) and returns its
   # exit status.

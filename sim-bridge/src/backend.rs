@@ -8,6 +8,7 @@ use mujoco_rs::prelude::*;
 
 use crate::actuators::{dc_motor_clip, dry_friction, Servo};
 use crate::config::{pose_joints, ArmDrive, GripperDrive};
+use crate::gripper::{IdealGripper, Reference};
 use crate::model::{geom_bottom, locoman_mjcf_with, ModelIndex};
 use crate::randomize::Realization;
 use crate::sensors::SensorModel;
@@ -45,11 +46,9 @@ const INSTABILITY_WARNINGS: [MjtWarning; 3] = [
 /// torque the motors applied (`actuator_force`, after MuJoCo's clamp to ± the effort limit);
 /// the IMU is MuJoCo's `framequat`/`gyro`/`accelerometer` at the trunk frame; `foot_force` is
 /// the world-z component of the floor's force on each foot sphere, summed over its contacts.
-/// The grippers are not MuJoCo joints: each is either a rate-limited servo moving toward its
-/// target at [`SimConfig::gripper_speed`] (ideal) or a Dynamixel moving a small inertia
-/// (realistic, [`crate::actuators::Servo`]). The sensor models ([`SimConfig::sensors`], the
-/// [`crate::sensors::SensorModel`]) apply to what `read` returns, never to the physics or the
-/// ground truth.
+/// `gripper_q` is the angle of each gripper's finger hinge ([`crate::gripper`]). The sensor
+/// models ([`SimConfig::sensors`], the [`crate::sensors::SensorModel`]) apply to what `read`
+/// returns, never to the physics or the ground truth.
 ///
 /// # Actuators
 ///
@@ -57,6 +56,13 @@ const INSTABILITY_WARNINGS: [MjtWarning; 3] = [
 /// strength and clipped by the Go1 torque–speed envelope at the joint's current speed; in
 /// `ActuatorMode::Track` with `actuators.arm_drive = "servo"` the arm joints ignore `tau` and
 /// follow `q_des[12..18]` (sampled at the servo bus rate) through the Dynamixel model.
+///
+/// The grippers' fingers are MuJoCo hinges with motors of their own (`ctrl[18..20]`), set
+/// every physics step from the finger's state: in the ideal profile (`gripper_drive =
+/// "rate_limit"`) a stiff position loop follows a reference moving toward the target at
+/// [`SimConfig::gripper_speed`]; in the realistic one (`"servo"`) the Dynamixel model holds
+/// the goal written at the bus rate. A finger stopped by an object squeezes it with at most
+/// the servo's torque limit ([`crate::gripper::torque_limit`]).
 #[derive(Debug)]
 pub struct MujocoBackend {
     data: MjData<Box<MjModel>>,
@@ -66,11 +72,11 @@ pub struct MujocoBackend {
     period_us: i64,
     /// The drawn values of this run's seed.
     realization: Realization,
-    /// Gripper openings and velocities, rad and rad/s, and their (clamped) targets, right
-    /// then left.
-    gripper_q: [f64; 2],
-    gripper_qd: [f64; 2],
+    /// Gripper targets (clamped into the range), rad, right then left.
     gripper_target: [f64; 2],
+    /// The ideal grippers' references, and the servo that follows them.
+    gripper_ref: [Reference; 2],
+    ideal_gripper: IdealGripper,
     /// Goal positions the arm and gripper servos hold (written at the bus rate).
     arm_goal: [f64; 6],
     gripper_goal: [f64; 2],
@@ -114,7 +120,7 @@ impl MujocoBackend {
         config.pushes.sort_by(|a, b| a.at.total_cmp(&b.at));
         check_mujoco_version().map_err(|message| SimError::MujocoVersion { message })?;
         let realization = Realization::draw(&config);
-        let mjcf = locoman_mjcf_with(desc, &config, &realization);
+        let mjcf = locoman_mjcf_with(desc, &config, &realization)?;
         let model = MjModel::from_xml_string(&mjcf).map_err(|e| SimError::Mjcf {
             message: e.to_string(),
         })?;
@@ -140,11 +146,11 @@ impl MujocoBackend {
             tick: 0,
             arm_goal: [0.0; 6],
             gripper_goal: [0.0; 2],
-            gripper_qd: [0.0; 2],
+            gripper_ref: [Reference::default(); 2],
+            ideal_gripper: IdealGripper::new(&config),
             config,
             index,
             mjcf,
-            gripper_q: [0.0; 2],
             gripper_target: [0.0; 2],
             push_ticks_left: 0,
             next_push: 0,
@@ -161,6 +167,7 @@ impl MujocoBackend {
     /// exactly (the seed's realisation stays).
     pub fn reset(&mut self, pose: InitialPose) {
         self.data.reset();
+        self.place_fingers([self.config.gripper_range[0]; 2]);
         let orientation = match pose {
             InitialPose::OnBack => [0.0, 1.0, 0.0, 0.0],
             InitialPose::Lying | InitialPose::Standing => [1.0, 0.0, 0.0, 0.0],
@@ -172,11 +179,6 @@ impl MujocoBackend {
             &[0.0; NUM_JOINTS],
         );
         self.lower_to_floor();
-        let closed = self.config.gripper_range[0].max(0.0);
-        self.gripper_q = [closed; 2];
-        self.gripper_qd = [0.0; 2];
-        self.gripper_target = [closed; 2];
-        self.gripper_goal = [closed; 2];
         self.arm_goal.copy_from_slice(&pose_joints(pose)[12..]);
         self.tick = 0;
         self.clear_push();
@@ -211,6 +213,29 @@ impl MujocoBackend {
         self.fill_samples();
     }
 
+    /// Sets both grippers' fingers to `opening` (rad, right then left, clamped into the range)
+    /// at rest, with their targets there so that they hold it. Time and torques are kept; the
+    /// latency buffer is refilled with the new state.
+    pub fn set_gripper_opening(&mut self, opening: [f64; 2]) {
+        self.place_fingers(opening);
+        self.data.forward();
+        self.refresh_foot_forces();
+        self.fill_samples();
+    }
+
+    /// Finger angles, velocities (0), targets, servo goals and references, without a forward.
+    fn place_fingers(&mut self, opening: [f64; 2]) {
+        let [lo, hi] = self.config.gripper_range;
+        let opening = opening.map(|g| g.clamp(lo, hi));
+        for (g, &q) in opening.iter().enumerate() {
+            self.data.qpos_mut()[self.index.finger_qpos_adr[g]] = q;
+            self.data.qvel_mut()[self.index.finger_dof_adr[g]] = 0.0;
+        }
+        self.gripper_target = opening;
+        self.gripper_goal = opening;
+        self.gripper_ref = opening.map(Reference::at);
+    }
+
     /// Moves the robot vertically until its lowest geom just touches the floor (the latency
     /// buffer is refilled with the new state).
     pub fn rest_on_floor(&mut self) {
@@ -229,7 +254,10 @@ impl MujocoBackend {
     fn lowest_robot_point(&self) -> f64 {
         let model = self.data.model();
         (0..model.ffi().ngeom as usize)
-            .filter(|&g| model.geom_bodyid()[g] != 0)
+            .filter(|&g| {
+                let body = model.geom_bodyid()[g] as usize;
+                body != 0 && self.index.is_robot_body(model, body)
+            })
             .map(|g| geom_bottom(model, &self.data, g))
             .fold(f64::INFINITY, f64::min)
     }
@@ -295,9 +323,14 @@ impl MujocoBackend {
         &self.mjcf
     }
 
-    /// Total mass of the robot, kg.
+    /// Total mass of the robot, kg (the scene's objects not counted).
     pub fn total_mass(&self) -> f64 {
-        self.model().body_mass().iter().sum()
+        let model = self.model();
+        let bodies = 0..model.ffi().nbody as usize;
+        bodies
+            .filter(|&b| b != 0 && self.index.is_robot_body(model, b))
+            .map(|b| model.body_mass()[b])
+            .sum()
     }
 
     /// Solves the current state's foot forces (after a full `mj_forward`).
@@ -369,7 +402,9 @@ impl MujocoBackend {
         for (f, foot) in s.foot_force.iter_mut().zip(&self.feet) {
             *f = foot[2].abs();
         }
-        s.gripper_q = self.gripper_q;
+        for (g, q) in s.gripper_q.iter_mut().enumerate() {
+            *q = qpos[self.index.finger_qpos_adr[g]];
+        }
         s.time_us = self.time_us();
         s.faults = 0;
     }
@@ -448,31 +483,25 @@ impl MujocoBackend {
         }
     }
 
-    /// Moves the grippers by one servo period.
-    fn step_grippers(&mut self) {
+    /// The finger motors' torques for the coming physics step, from the fingers' state now.
+    fn drive_fingers(&mut self) {
         let dt = self.config.timestep;
-        let [lo, hi] = self.config.gripper_range;
-        match self.config.actuators.gripper_drive {
-            GripperDrive::RateLimit => {
-                let max_move = self.config.gripper_speed * dt;
-                for (q, target) in self.gripper_q.iter_mut().zip(self.gripper_target) {
-                    *q += (target - *q).clamp(-max_move, max_move);
+        let mut tau = [0.0; 2];
+        for (g, t) in tau.iter_mut().enumerate() {
+            let q = self.data.qpos()[self.index.finger_qpos_adr[g]];
+            let qd = self.data.qvel()[self.index.finger_dof_adr[g]];
+            *t = match self.config.actuators.gripper_drive {
+                GripperDrive::RateLimit => {
+                    let target = self.gripper_target[g];
+                    let r = &mut self.gripper_ref[g];
+                    self.ideal_gripper.torque(r, target, q, qd, dt)
                 }
-            }
-            GripperDrive::Servo => {
-                let c = &self.config.actuators.servo;
-                for g in 0..2 {
-                    let (q, qd) = (self.gripper_q[g], self.gripper_qd[g]);
-                    let tau = self.gripper_servo.torque(self.gripper_goal[g], q, qd)
-                        - c.gripper_damping * qd;
-                    // Semi-implicit Euler: stable for kp·dt²/J well below 1 (validated).
-                    let qd = qd + tau / c.gripper_inertia * dt;
-                    let q = q + qd * dt;
-                    let stopped = q <= lo || q >= hi;
-                    self.gripper_q[g] = q.clamp(lo, hi);
-                    self.gripper_qd[g] = if stopped { 0.0 } else { qd };
-                }
-            }
+                GripperDrive::Servo => self.gripper_servo.torque(self.gripper_goal[g], q, qd),
+            };
+        }
+        let ctrl = self.data.ctrl_mut();
+        for (g, t) in tau.iter().enumerate() {
+            ctrl[self.index.finger_actuators[g]] = *t;
         }
     }
 
@@ -513,7 +542,7 @@ impl Backend for MujocoBackend {
         self.gripper_target = cmd.gripper_q_des.map(|g| g.clamp(lo, hi));
         let mut ctrl = [0.0; NUM_JOINTS];
         self.actuator_torques(cmd, &mut ctrl);
-        self.data.ctrl_mut().copy_from_slice(&ctrl);
+        self.data.ctrl_mut()[..NUM_JOINTS].copy_from_slice(&ctrl);
         Ok(())
     }
 
@@ -528,6 +557,7 @@ impl Backend for MujocoBackend {
         // `mj_step1` prepares the next state. One forward pass per tick, the same trajectory
         // as mj_step (MuJoCo allows the split for every integrator but RK4).
         self.apply_friction();
+        self.drive_fingers();
         self.data.step2();
         self.refresh_foot_forces();
         if self.push_ticks_left > 0 {
@@ -559,16 +589,19 @@ impl Backend for MujocoBackend {
             self.diverged_at_us = Some(time_us);
             return Err(BackendError::Diverged { time_us });
         }
-        self.step_grippers();
         self.tick += 1;
         self.record_sample();
         Ok(())
     }
 
     fn safe_stop(&mut self) {
+        // The joint motors off; the grippers stop where they are (their servos hold that
+        // position, so the squeeze on a held object relaxes).
         self.data.ctrl_mut().fill(0.0);
-        self.gripper_target = self.gripper_q;
-        self.gripper_goal = self.gripper_q;
+        let held = self.index.finger_qpos_adr.map(|a| self.data.qpos()[a]);
+        self.gripper_target = held;
+        self.gripper_goal = held;
+        self.gripper_ref = held.map(Reference::at);
     }
 
     fn ground_truth(&self, out: &mut sim_truth_t) -> bool {

@@ -70,6 +70,24 @@ pub enum InitialPose {
     OnBack,
 }
 
+/// What is around the robot besides the floor (the MJCF of each: [`crate::scene`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Scene {
+    /// The floor only.
+    Flat,
+    /// A 50 g, 3 cm cube (a free body named `cube`) on a fixed table whose top is at the
+    /// cube's bottom, the cube centred at [`SimConfig::cube_position`].
+    Cube,
+}
+
+/// Default centre of the `cube` scene's cube, world m: about 6 cm in front of where the right
+/// gripper is when the robot stands at the origin facing +x (trunk at 0.28 m, legs (0, 0.9,
+/// −1.8)) with its front-right foot lifted 4 cm and the right arm at (2.75, 0, 0), which is
+/// (0.338, −0.147, 0.042) by the controller model's kinematics (docs/SIMULATION.md, and a test
+/// recomputes it). The table under it is 2.5 cm tall.
+pub const DEFAULT_CUBE_POSITION: [f64; 3] = [0.40, -0.15, 0.04];
+
 /// Which simulation the sim-bridge runs: perfect sensors and actuators, or the models of the
 /// real robot (docs/SIMULATION.md lists every parameter of both).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -334,10 +352,12 @@ pub struct ServoConfig {
     /// Goal position writes per second, Hz (goal positions are held in between). Default
     /// 200, the bus rate of the public set-up.
     pub bus_rate_hz: f64,
-    /// Inertia the gripper servo moves, kg·m²: its rotor ([`XC330_ARMATURE`]) and a finger
-    /// (≈ 1e-5). Default 0.00151.
+    /// Inertia the gripper servo moves about the finger's hinge, kg·m²: its rotor
+    /// ([`XC330_ARMATURE`]) and the finger (≈ 5e-6, [`crate::gripper`]). The finger's body
+    /// carries its own part; the hinge's armature is the rest. Default 0.00151.
     pub gripper_inertia: f64,
-    /// Viscous friction of the gripper servo, N·m·s/rad. Default [`XC330_DAMPING`].
+    /// Viscous friction of the gripper servo, N·m·s/rad (the finger hinge's damping). Default
+    /// [`XC330_DAMPING`].
     pub gripper_damping: f64,
 }
 
@@ -561,10 +581,20 @@ pub struct SimConfig {
     /// Gripper servo speed of the rate-limited grippers (`actuators.gripper_drive =
     /// "rate_limit"`), rad/s. Default 10, the arm joints' velocity limit in the URDF.
     pub gripper_speed: f64,
-    /// Gripper opening range, rad (0 = closed); targets and positions are clamped into it.
-    /// Realistic [0.02, 0.7], the public LocoMan set-up's gripper range (DESIGN §7); ideal
-    /// [0, 1.57], the earlier estimate (a quarter turn of the finger servo).
+    /// Gripper opening range, rad (0 = closed): the range of the finger's hinge
+    /// ([`crate::gripper`]); targets are clamped into it. Realistic [0.02, 0.7], the public
+    /// LocoMan set-up's gripper range (DESIGN §7); ideal [0, 1.57], the earlier estimate (a
+    /// quarter turn of the finger servo). Within 0 ..= π/2 (the finger stays clear of the jaw
+    /// and of the palm).
     pub gripper_range: [f64; 2],
+    /// What is around the robot: `"flat"` (the floor only) or `"cube"` (a cube on a table at
+    /// [`SimConfig::cube_position`]). Default flat.
+    pub scene: Scene,
+    /// Centre of the `cube` scene's cube, world m (x, y, z); the table under it is sized so
+    /// that the cube rests on it (top at z − 0.015), and a cube at z = 0.015 rests on the floor.
+    /// Default [`DEFAULT_CUBE_POSITION`], within reach of the right gripper. Unused in the
+    /// flat scene.
+    pub cube_position: [f64; 3],
     /// Scheduled pushes on the trunk, for robustness runs (the controller is not told).
     /// Default none. In TOML: `[[pushes]]` tables with `at` (s of simulated time since
     /// start-up), `force` (N, world frame) and `duration` (s).
@@ -615,6 +645,8 @@ impl SimConfig {
             initial_pose: InitialPose::Lying,
             gripper_speed: 10.0,
             gripper_range: [0.0, 1.57],
+            scene: Scene::Flat,
+            cube_position: DEFAULT_CUBE_POSITION,
             pushes: Vec::new(),
         }
     }
@@ -738,8 +770,20 @@ impl SimConfig {
             return bad("gripper_speed", "finite, > 0");
         }
         let [lo, hi] = self.gripper_range;
-        if !(lo.is_finite() && hi.is_finite() && lo <= hi) {
-            return bad("gripper_range", "finite, [low, high] with low <= high");
+        if !(lo >= 0.0 && lo < hi && hi <= std::f64::consts::FRAC_PI_2) {
+            return bad(
+                "gripper_range",
+                "[low, high] with 0 <= low < high <= pi/2 rad",
+            );
+        }
+        let [x, y, z] = self.cube_position;
+        let half = crate::scene::CUBE_SIZE / 2.0;
+        let on_the_map = |v: f64| v.is_finite() && v.abs() <= 100.0;
+        if !(on_the_map(x) && on_the_map(y) && (half..=2.0).contains(&z)) {
+            return bad(
+                "cube_position",
+                "finite, |x| and |y| <= 100 m, 0.015 <= z <= 2 m (the cube's centre, on or above the floor)",
+            );
         }
         for p in &self.pushes {
             if !(p.at.is_finite() && p.at >= 0.0) {
@@ -935,7 +979,13 @@ impl SimConfig {
         if !(v.gripper_damping.is_finite() && v.gripper_damping >= 0.0) {
             return bad("actuators.servo.gripper_damping", "finite, >= 0");
         }
-        // The explicit gripper integration must stay stable: stiffness·dt²/inertia small.
+        if v.gripper_inertia <= crate::gripper::finger_hinge_inertia() {
+            return bad(
+                "actuators.servo.gripper_inertia",
+                "more than the finger's own inertia about its hinge (5.2e-6 kg·m²)",
+            );
+        }
+        // The servo's torque is explicit in the position: stiffness·dt²/inertia must be small.
         let k = crate::actuators::Servo::gripper(v).kp;
         if k * self.timestep * self.timestep / v.gripper_inertia > 0.5 {
             return bad(
@@ -1175,6 +1225,10 @@ mod tests {
                 "[actuators.servo]\ngoal_current_ma = 2000.0\n",
                 "actuators.servo.goal_current_ma",
             ),
+            ("scene = \"round\"\n", "scene = \"round\""),
+            ("cube_position = [0.4, 0.0, 0.01]\n", "cube_position"),
+            ("cube_position = [0.4, 0.0]\n", "cube_position"),
+            ("gripper_range = [0.5, 0.2]\n", "gripper_range"),
         ] {
             let err = SimConfig::from_toml_str(text, "bad.toml")
                 .unwrap_err()
@@ -1184,6 +1238,25 @@ mod tests {
                 "{text}: {err}"
             );
         }
+    }
+
+    #[test]
+    fn the_scene_and_where_its_cube_is_come_from_the_file() {
+        assert_eq!(SimConfig::default().scene, Scene::Flat);
+        assert_eq!(SimConfig::ideal().cube_position, DEFAULT_CUBE_POSITION);
+        let c = SimConfig::from_toml_str("scene = \"cube\"\n", "s.toml").unwrap();
+        assert_eq!(
+            (c.scene, c.cube_position),
+            (Scene::Cube, DEFAULT_CUBE_POSITION)
+        );
+        let c = SimConfig::from_toml_str(
+            "profile = \"ideal\"\nscene = \"cube\"\ncube_position = [0.5, -0.1, 0.015]\n",
+            "s.toml",
+        )
+        .unwrap();
+        assert_eq!(c.cube_position, [0.5, -0.1, 0.015]);
+        assert_eq!(crate::scene::table_height(c.cube_position), 0.0);
+        assert!((crate::scene::table_height(DEFAULT_CUBE_POSITION) - 0.025).abs() < 1e-15);
     }
 
     #[test]

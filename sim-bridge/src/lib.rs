@@ -64,16 +64,18 @@
 pub mod actuators;
 pub mod backend;
 pub mod config;
+pub mod gripper;
 pub mod model;
 pub mod noise;
 pub mod randomize;
+pub mod scene;
 pub mod sensors;
 pub mod snapshot;
 
 pub use backend::MujocoBackend;
 pub use config::{
     ActuatorConfig, ArmDrive, ChannelTicks, GripperDrive, InitialPose, Profile, Push,
-    RandomizeConfig, SensorConfig, ServoConfig, SimConfig,
+    RandomizeConfig, Scene, SensorConfig, ServoConfig, SimConfig,
 };
 pub use locoman_description::mjcf;
 pub use randomize::Realization;

@@ -17,7 +17,7 @@ use clap::{Parser, ValueEnum};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
-use locoman_sim::{InitialPose, MujocoBackend, Profile, SimConfig};
+use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig};
 
 /// The robot-side runtime with MuJoCo as its backend, on the real robot's LCM channels.
 #[derive(Debug, Parser)]
@@ -25,8 +25,8 @@ use locoman_sim::{InitialPose, MujocoBackend, Profile, SimConfig};
     name = "locoman-sim",
     override_usage = "locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose POSE]\n                   \
                       [--lcm-url URL] [--config SIM.toml] [--profile PROFILE] [--seed N]\n                   \
-                      [--answer-timeout-ms MS] [--drop-commands P]\n       \
-                      locoman-sim --snapshot FILE.png [--pose POSE] [--config SIM.toml]",
+                      [--scene SCENE] [--answer-timeout-ms MS] [--drop-commands P]\n       \
+                      locoman-sim --snapshot FILE.png [--pose POSE] [--scene SCENE] [--config SIM.toml]",
     after_help = "The robot side starts PASSIVE: send estop_t{action = ACTION_ARM} on LOCOMAN_ESTOP \
                   once commands are flowing (see robot/src/runtime.rs for the modes). SIGINT or \
                   SIGTERM latch an e-stop (damping), damp for 1 s of simulated time with the \
@@ -60,6 +60,11 @@ struct Args {
     /// Seed of the randomisation and sensor noise, overriding the settings file [default: 1]
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(0..=i64::MAX as u64), allow_negative_numbers = true)]
     seed: Option<u64>,
+    /// What is around the robot, overriding the settings file: the floor only, or a cube on a
+    /// table within reach of the right gripper (`cube_position` in the file moves it)
+    /// [default: flat]
+    #[arg(long, value_name = "SCENE", value_enum)]
+    scene: Option<SceneArg>,
     /// Lockstep: wall time to wait for an answer before advancing; a missing answer is handled
     /// by the watchdog, exactly as on the robot
     #[arg(long, value_name = "MS", default_value_t = 100)]
@@ -85,6 +90,22 @@ impl From<ProfileArg> for Profile {
         match p {
             ProfileArg::Ideal => Profile::Ideal,
             ProfileArg::Realistic => Profile::Realistic,
+        }
+    }
+}
+
+/// `--scene`, spelled as in the simulation settings (`scene`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+enum SceneArg {
+    Flat,
+    Cube,
+}
+
+impl From<SceneArg> for Scene {
+    fn from(s: SceneArg) -> Scene {
+        match s {
+            SceneArg::Flat => Scene::Flat,
+            SceneArg::Cube => Scene::Cube,
         }
     }
 }
@@ -146,6 +167,9 @@ fn load_config(args: &Args, pose: InitialPose) -> Result<SimConfig> {
     let mut config = SimConfig::from_toml_str_overriding(&text, &origin, profile, args.seed)
         .context("invalid simulation settings")?;
     config.initial_pose = pose;
+    if let Some(scene) = args.scene {
+        config.scene = scene.into();
+    }
     Ok(config)
 }
 
@@ -175,6 +199,7 @@ fn main() -> Result<()> {
     tracing::info!(
         profile = ?backend.config().profile,
         seed = backend.config().seed,
+        scene = ?backend.config().scene,
         ?realization,
         "simulation profile and the seed's randomisation"
     );

@@ -15,6 +15,8 @@ const LEG_RGBA: [f32; 4] = [0.62, 0.64, 0.68, 1.0];
 const FOOT_RGBA: [f32; 4] = [0.08, 0.08, 0.08, 1.0];
 const ARM_RGBA: [f32; 4] = [0.95, 0.55, 0.15, 1.0];
 const FLOOR_RGBA: [f32; 4] = [0.80, 0.85, 0.80, 1.0];
+const TABLE_RGBA: [f32; 4] = [0.55, 0.40, 0.28, 1.0];
+const OBJECT_RGBA: [f32; 4] = [0.20, 0.45, 0.85, 1.0];
 
 /// Writes a `width` × `height` PNG of the robot in its current state to `path`, seen from the
 /// front left, a little above, with the camera tracking the trunk.
@@ -49,11 +51,15 @@ pub fn snapshot(
             let name = model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or("");
             if g == floor {
                 FLOOR_RGBA
+            } else if body == 0 {
+                TABLE_RGBA
+            } else if !backend.index().is_robot_body(&model, body) {
+                OBJECT_RGBA
             } else if feet.contains(&g) {
                 FOOT_RGBA
             } else if body == trunk {
                 TRUNK_RGBA
-            } else if name.contains("arm") {
+            } else if name.contains("arm") || name.contains("finger") {
                 ARM_RGBA
             } else {
                 LEG_RGBA

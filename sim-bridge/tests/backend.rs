@@ -56,9 +56,10 @@ fn rotate(q: [f64; 4], v: [f64; 3]) -> [f64; 3] {
 fn the_backend_builds_the_model_it_documents() {
     let sim = MujocoBackend::new(SimConfig::ideal()).unwrap();
     let m = sim.model().ffi();
+    // The free base, 18 joints and the two fingers' hinges; a motor on each.
     assert_eq!(
         (m.nq, m.nv, m.nu, m.nsensor, m.nsensordata),
-        (25, 24, 18, 3, 10)
+        (27, 26, 20, 3, 10)
     );
     assert_eq!(sim.servo_period_us(), 500);
     assert_eq!(sim.time_us(), 0);
@@ -101,8 +102,23 @@ fn message_joint_k_is_mujoco_joint_named_k_in_every_direction() {
     assert_eq!(s.q, q);
     assert_eq!(s.qd, qd);
     // Independently of the backend's index: through MuJoCo's joint names, and through the
-    // description's depth-first map.
+    // description's depth-first map, which holds among MuJoCo's hinges once the fingers' (each
+    // right after its arm's link 3) are left out.
     let index = mjcf::mujoco_joint_index(&desc);
+    let model = sim.model().clone();
+    let hinges: Vec<(usize, usize)> = (1..model.ffi().njnt as usize)
+        .filter(|&j| {
+            let name = model.id_to_name(MjtObjBase::mjOBJ_JOINT, j).unwrap_or("");
+            model.jnt_type()[j] == MjtJoint::mjJNT_HINGE && !name.ends_with("_finger_joint")
+        })
+        .map(|j| {
+            (
+                model.jnt_qposadr()[j] as usize,
+                model.jnt_dofadr()[j] as usize,
+            )
+        })
+        .collect();
+    assert_eq!(hinges.len(), 18);
     for (k, body) in desc.bodies[1..].iter().enumerate() {
         let name = &body.joint.as_ref().unwrap().name;
         let j = sim
@@ -114,8 +130,9 @@ fn message_joint_k_is_mujoco_joint_named_k_in_every_direction() {
             q[k],
             "{name}"
         );
-        assert_eq!(sim.data().qpos()[7 + index[k]], q[k], "{name}");
-        assert_eq!(sim.data().qvel()[6 + index[k]], qd[k], "{name}");
+        let (qpos_adr, dof_adr) = hinges[index[k]];
+        assert_eq!(sim.data().qpos()[qpos_adr], q[k], "{name}");
+        assert_eq!(sim.data().qvel()[dof_adr], qd[k], "{name}");
     }
     // Torque on message joint k acts on MuJoCo's joint named k, and tau_est reports it.
     for (k, i) in index.iter().enumerate() {
@@ -125,10 +142,15 @@ fn message_joint_k_is_mujoco_joint_named_k_in_every_direction() {
         sim.step().unwrap();
         sim.read(&mut s).unwrap();
         let name = &desc.bodies[k + 1].joint.as_ref().unwrap().name;
-        let dof = 6 + i;
+        let dof = hinges[*i].1;
+        let fingers = sim.index().finger_dof_adr;
         let qfrc = sim.data().qfrc_actuator();
         assert_eq!(qfrc[dof], 0.5, "{name}");
-        assert_eq!(qfrc.iter().filter(|f| **f != 0.0).count(), 1, "{name}");
+        let others = qfrc
+            .iter()
+            .enumerate()
+            .filter(|(d, _)| !fingers.contains(d));
+        assert_eq!(others.filter(|(_, f)| **f != 0.0).count(), 1, "{name}");
         assert_eq!(s.tau_est[k], 0.5);
         assert_eq!(s.tau_est.iter().filter(|f| **f != 0.0).count(), 1);
     }
@@ -465,8 +487,10 @@ fn one_backend_step_is_exactly_one_plain_mj_step() {
         sim.read(&mut s).unwrap();
         pd(&s, &stand_q(), &ff, 80.0, 2.0, &mut cmd);
         sim.write(&cmd).unwrap();
-        twin.ctrl_mut().copy_from_slice(&cmd.tau);
+        twin.ctrl_mut()[..18].copy_from_slice(&cmd.tau);
         sim.step().unwrap();
+        // The finger motors are set in `step`, from the state it starts from.
+        twin.ctrl_mut()[18..].copy_from_slice(&sim.data().ctrl()[18..]);
         twin.step();
         assert!(sim.data().qpos() == twin.qpos() && sim.data().qvel() == twin.qvel());
     }
@@ -475,29 +499,43 @@ fn one_backend_step_is_exactly_one_plain_mj_step() {
 
 #[test]
 fn the_grippers_are_rate_limited_servos_clamped_to_their_range() {
-    let mut sim = MujocoBackend::new(standing()).unwrap();
+    // Weightless, so that the robot stands still while the fingers move.
+    let mut sim = MujocoBackend::new(SimConfig {
+        gravity: [0.0; 3],
+        ..standing()
+    })
+    .unwrap();
     let mut cmd = ActuatorCommand {
         gripper_q_des: [1.0, 5.0],
         ..ActuatorCommand::default()
     };
     sim.write(&cmd).unwrap();
     let mut s = Sensors::default();
-    for _ in 0..100 {
+    let mut q = Vec::new();
+    for _ in 0..500 {
         sim.step().unwrap();
+        sim.read(&mut s).unwrap();
+        q.push(s.gripper_q);
     }
-    sim.read(&mut s).unwrap();
-    // 10 rad/s for 50 ms.
-    assert!(
-        (s.gripper_q[0] - 0.5).abs() < 1e-9 && (s.gripper_q[1] - 0.5).abs() < 1e-9,
-        "{:?}",
-        s.gripper_q
-    );
-    for _ in 0..400 {
-        sim.step().unwrap();
+    // After the servo's acceleration (a torque-limited finger reaches 10 rad/s in about
+    // 30 ms), 10 rad/s: 0.1 rad in the 10 ms after 40 ms, both fingers.
+    for (g, (a, b)) in q[99].iter().zip(q[119]).enumerate() {
+        let moved = b - a;
+        assert!(
+            (moved - 0.1).abs() < 1e-3,
+            "finger {g}: {moved} rad in 10 ms"
+        );
     }
-    sim.read(&mut s).unwrap();
-    assert_eq!(s.gripper_q, [1.0, 1.57]);
-    // safe_stop holds them where they are.
+    // Then on the target (right) and at the range's end (left), without overshoot.
+    let peak = q
+        .iter()
+        .fold([0.0f64; 2], |p, g| [p[0].max(g[0]), p[1].max(g[1])]);
+    println!("peaks {peak:?}, at 250 ms {:?}", s.gripper_q);
+    // measured 1.0 + 1.7 mrad, 1.57 + 0.6 mrad
+    assert!(peak[0] < 1.0 + 2.5e-3 && peak[1] < 1.57 + 1e-3, "{peak:?}");
+    assert!((s.gripper_q[0] - 1.0).abs() < 1e-4, "{:?}", s.gripper_q);
+    assert!((s.gripper_q[1] - 1.57).abs() < 1e-4, "{:?}", s.gripper_q);
+    // safe_stop holds them where they are, with the joint motors off.
     cmd.gripper_q_des = [0.0, 0.0];
     sim.write(&cmd).unwrap();
     sim.step().unwrap();
@@ -508,8 +546,10 @@ fn the_grippers_are_rate_limited_servos_clamped_to_their_range() {
         sim.step().unwrap();
     }
     sim.read(&mut s).unwrap();
-    assert_eq!(s.gripper_q, held);
-    assert!(sim.data().ctrl().iter().all(|c| *c == 0.0));
+    for (now, then) in s.gripper_q.iter().zip(held) {
+        assert!((now - then).abs() < 1e-4, "{:?} vs {held:?}", s.gripper_q);
+    }
+    assert!(sim.data().ctrl()[..18].iter().all(|c| *c == 0.0));
 }
 
 #[test]

@@ -83,6 +83,10 @@ fn bad_arguments_are_refused_with_a_reason() {
             "'--profile <PROFILE>'\n  [possible values: ideal, realistic]",
         ),
         (&["--seed", "-1"][..], "'--seed <N>'"),
+        (
+            &["--scene", "round"][..],
+            "'--scene <SCENE>'\n  [possible values: flat, cube]",
+        ),
         (&["--config", "/nonexistent.toml"][..], "/nonexistent.toml"),
     ] {
         let out = sim().args(args).output().unwrap();
@@ -194,6 +198,13 @@ fn the_profile_and_seed_come_from_the_file_and_the_command_line_overrides_them()
     let values = |l: &str| l[l.find("realization").unwrap()..].to_owned();
     assert_eq!(values(&a), values(&line));
     assert_ne!(values(&a), values(&b));
+    // The scene likewise: the file's, unless the command line names one.
+    assert!(line.contains("scene=Flat"), "{line}");
+    std::fs::write(&path, "scene = \"cube\"\ncube_position = [0.5, 0.0, 0.1]\n").unwrap();
+    assert!(start_up_log(&["--config", file]).contains("scene=Cube"));
+    let line = start_up_log(&["--config", file, "--scene", "flat"]);
+    assert!(line.contains("scene=Flat"), "{line}");
+    assert!(start_up_log(&["--scene", "cube"]).contains("scene=Cube"));
 }
 
 #[test]

@@ -86,7 +86,8 @@ fn main() {
         tick_ns.push(t.elapsed().as_nanos() as f64);
     }
     let tick = stats_us(&tick_ns);
-    let xml = locoman_sim::model::locoman_mjcf(&Description::locoman(), &SimConfig::ideal());
+    let xml =
+        locoman_sim::model::locoman_mjcf(&Description::locoman(), &SimConfig::ideal()).unwrap();
     let model = mujoco_rs::prelude::MjModel::from_xml_string(&xml).unwrap();
     let mut data = mujoco_rs::prelude::MjData::new(&model);
     let mut raw_ns = Vec::with_capacity(steps);
