@@ -126,7 +126,8 @@ pub trait Backend {
     /// fail; called on shutdown, e-stop and faults.
     fn safe_stop(&mut self);
     /// Simulator ground truth for `LOCOMAN_SIM_TRUTH` (time, base pose and twist, foot contact
-    /// forces; `state_seq` is set by the runtime). Hardware has none: the default returns
+    /// forces and positions, gripper poses and openings, the scene's objects; `state_seq` is
+    /// set by the runtime). Hardware has none: the default returns
     /// `false` and nothing is published.
     fn ground_truth(&self, out: &mut sim_truth_t) -> bool {
         let _ = out;

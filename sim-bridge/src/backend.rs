@@ -5,6 +5,7 @@ use locoman_robot::backend::{ActuatorCommand, ActuatorMode, Backend, BackendErro
 use locoman_robot::NUM_JOINTS;
 use locoman_types::locoman::sim_truth_t;
 use mujoco_rs::prelude::*;
+use mujoco_rs::wrappers::fun::mju_mul_quat;
 
 use crate::actuators::{dc_motor_clip, dry_friction, Servo};
 use crate::config::{pose_joints, ArmDrive, GripperDrive};
@@ -605,16 +606,47 @@ impl Backend for MujocoBackend {
     }
 
     fn ground_truth(&self, out: &mut sim_truth_t) -> bool {
-        let trunk = self.index.trunk_body;
+        let (model, d, index) = (self.data.model(), &self.data, &self.index);
+        let trunk = index.trunk_body;
+        out.version = sim_truth_t::VERSION;
         out.utime = self.time_us();
-        out.position = self.data.xpos()[trunk];
-        out.orientation = self.data.xquat()[trunk];
+        out.position = d.xpos()[trunk];
+        out.orientation = d.xquat()[trunk];
         // Free-joint velocity: linear of the base origin in the world frame, angular in the
         // base frame, exactly sim_truth_t's frames.
-        let v = self.data.qvel();
+        let v = d.qvel();
         out.velocity.copy_from_slice(&v[..3]);
         out.angular_velocity.copy_from_slice(&v[3..6]);
         out.foot_forces = self.feet;
+        for (p, &site) in out.foot_position.iter_mut().zip(&index.foot_sites) {
+            *p = d.site_xpos()[site];
+        }
+        for (g, &site) in index.gripper_sites.iter().enumerate() {
+            out.gripper_position[g] = d.site_xpos()[site];
+            // The site's orientation: its body's, then its placement in the body.
+            let body = model.site_bodyid()[site] as usize;
+            mju_mul_quat(
+                &mut out.gripper_orientation[g],
+                &d.xquat()[body],
+                &model.site_quat()[site],
+            );
+            out.gripper_opening[g] = d.qpos()[index.finger_qpos_adr[g]];
+        }
+        // The scene's objects: sized and named once, then overwritten in place (no allocation
+        // after the first call on the same message).
+        let n = index.objects.len();
+        out.num_objects = n as i32;
+        out.object_names.resize_with(n, String::new);
+        out.object_position.resize(n, [0.0; 3]);
+        out.object_orientation.resize(n, [0.0; 4]);
+        for (i, o) in index.objects.iter().enumerate() {
+            if out.object_names[i] != o.name {
+                out.object_names[i].clear();
+                out.object_names[i].push_str(&o.name);
+            }
+            out.object_position[i] = d.xpos()[o.body];
+            out.object_orientation[i] = d.xquat()[o.body];
+        }
         out.profile = self.config.profile.as_message();
         out.seed = self.config.seed as i64;
         true

@@ -4,8 +4,10 @@
 //! the robot, built from the same URDF as the controller's model ([`model::locoman_mjcf`]): the
 //! runtime reads sensors, runs its PD law and safety, writes torques and steps the physics by
 //! one servo period, exactly as it drives the hardware. What only a simulator knows (true base
-//! pose and twist, contact forces) comes out of [`Backend::ground_truth`] for
-//! `LOCOMAN_SIM_TRUTH`, never through the sensors.
+//! pose and twist, contact forces, where the feet, the grippers and the scene's objects are)
+//! comes out of [`Backend::ground_truth`] for `LOCOMAN_SIM_TRUTH`, never through the sensors.
+//! The grippers are real mechanisms, a jaw and a finger with contacts ([`gripper`]), and the
+//! world can hold a cube on a table to grasp ([`scene`], [`Scene`]).
 //!
 //! - [`SimConfig`]: two profiles. [`SimConfig::ideal`] is the exact simulation (perfect
 //!   sensors, torque sources, no randomisation); [`SimConfig::realistic`]`(seed)` (the

@@ -1,12 +1,13 @@
 //! A servo tick of the MuJoCo backend — read, write, step, ground truth — allocates nothing
 //! after warm-up, in both profiles: the ideal one with a push, the realistic one (sensor
-//! models, latency, motor envelopes, arm and gripper servos tracking) with a push.
+//! models, latency, motor envelopes, arm and gripper servos tracking) with a push, and with
+//! the cube scene (its object named in the truth).
 
 mod common;
 
 use common::{pd, stand_feed_forward, stand_q};
 use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
-use locoman_sim::{InitialPose, MujocoBackend, SimConfig};
+use locoman_sim::{InitialPose, MujocoBackend, Scene, SimConfig};
 use locoman_types::locoman::sim_truth_t;
 
 #[global_allocator]
@@ -43,6 +44,11 @@ fn ticks_allocate_nothing(config: SimConfig) {
     assert_eq!(allocated, 0, "1000 servo ticks allocated {allocated} times");
     let total: f64 = truth.foot_forces.iter().map(|f| f[2]).sum();
     assert!(total > 100.0, "still standing: {total} N on the feet");
+    let objects = match sim.config().scene {
+        Scene::Flat => 0,
+        Scene::Cube => 1,
+    };
+    assert_eq!(truth.object_names.len(), objects);
 }
 
 #[test]
@@ -57,4 +63,11 @@ fn a_servo_tick_allocates_nothing_after_warm_up() {
         initial_pose: InitialPose::Standing,
         ..SimConfig::realistic(5)
     });
+    for config in [SimConfig::ideal(), SimConfig::realistic(6)] {
+        ticks_allocate_nothing(SimConfig {
+            initial_pose: InitialPose::Standing,
+            scene: Scene::Cube,
+            ..config
+        });
+    }
 }

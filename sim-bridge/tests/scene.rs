@@ -11,6 +11,7 @@ use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
 use locoman_sim::config::{DEFAULT_CUBE_POSITION, STAND_LEG};
 use locoman_sim::scene::{CUBE, CUBE_SIZE, TABLE};
 use locoman_sim::{InitialPose, MujocoBackend, Scene, SimConfig};
+use locoman_types::locoman::sim_truth_t;
 use mujoco_rs::prelude::*;
 use nalgebra::Vector3;
 
@@ -75,10 +76,11 @@ fn cube_scene(pose: InitialPose) -> SimConfig {
     }
 }
 
-/// The cube's position now, from MuJoCo's state.
-fn cube_position(sim: &MujocoBackend) -> Vector3<f64> {
-    let cube = &sim.index().objects[0];
-    Vector3::from_column_slice(&sim.data().qpos()[cube.qpos_adr..cube.qpos_adr + 3])
+/// The cube's position now, from the ground truth.
+fn cube_position(sim: &MujocoBackend, truth: &mut sim_truth_t) -> Vector3<f64> {
+    assert!(sim.ground_truth(truth));
+    assert_eq!(truth.object_names, [CUBE]);
+    Vector3::from(truth.object_position[0])
 }
 
 /// Contacts between the table and the robot in the current state.
@@ -120,7 +122,8 @@ fn the_cube_rests_on_its_table_clear_of_the_robot_lying_or_standing() {
         let top = sim.data().geom_xpos()[table][2] + sim.model().geom_size()[table][2];
         assert!((top - (DEFAULT_CUBE_POSITION[2] - CUBE_SIZE / 2.0)).abs() < 1e-12);
         assert!((sim.total_mass() - Description::locoman().total_mass()).abs() < 1e-12);
-        let start = cube_position(&sim);
+        let mut truth = sim_truth_t::default();
+        let start = cube_position(&sim, &mut truth);
         assert_eq!(start, Vector3::from(DEFAULT_CUBE_POSITION));
         let ff = stand_feed_forward(sim.total_mass() * 9.81);
         let (mut s, mut cmd) = (Sensors::default(), ActuatorCommand::default());
@@ -138,7 +141,7 @@ fn the_cube_rests_on_its_table_clear_of_the_robot_lying_or_standing() {
             }
             sim.write(&cmd).unwrap();
             sim.step().unwrap();
-            worst = worst.max((cube_position(&sim) - start).norm());
+            worst = worst.max((cube_position(&sim, &mut truth) - start).norm());
             assert_eq!(
                 table_robot_contacts(&sim),
                 0,

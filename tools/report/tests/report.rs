@@ -136,6 +136,7 @@ fn write_log(path: &Path, variant: Variant) {
             w.write_message(log_time, channels::STATE, &state).unwrap();
         }
         let truth = sim_truth_t {
+            version: sim_truth_t::VERSION,
             utime: t_us,
             state_seq: k,
             position: p,
@@ -145,6 +146,7 @@ fn write_log(path: &Path, variant: Variant) {
             foot_forces: fz.map(|f| [1.0, -2.0, f]),
             profile: PROFILE,
             seed: SEED,
+            ..Default::default()
         };
         if logged {
             w.write_message(log_time + 1, channels::SIM_TRUTH, &truth)
