@@ -304,7 +304,12 @@ impl Controller {
     fn estimate_base(&mut self, state: &robot_state_t, dt: f64) {
         self.legs.update(&state.q, &state.qd);
         let plan = self.mode.contact_plan();
-        let contact = self.contact.update(plan, state.foot_force);
+        let fused = self.contact.update(plan, state.foot_force);
+        let contact = if self.mode.contact_is_planned() {
+            plan
+        } else {
+            fused
+        };
         let mut input = EstimatorInput {
             dt,
             imu_quat: imu_orientation(state),

@@ -31,6 +31,8 @@ use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 const URL: &str = "udpm://239.255.76.67:7667?ttl=0";
 /// How long before the next step a hold's steady state is read, s.
 const SETTLED_BEFORE: f64 = 0.1;
+/// How long each step of the scenarios is held, s.
+const HOLD: f64 = 2.5;
 
 fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
@@ -149,9 +151,25 @@ fn measure(run: &Run, mode_fsm: i8, holds: &[f64]) -> Measured {
     let align = t0.2 * est0.inverse();
     let mut estimator_position_error: f64 = 0.0;
     let mut estimator_angle_error_deg: f64 = 0.0;
+    // During the manipulation: from the first increment to the end of the last hold.
+    let manipulating = |t: &(i64, i64, Isometry3<f64>, Vector3<f64>, UnitQuaternion<f64>)| {
+        let s = t.1 as f64 * 1e-6;
+        s >= holds[0] - HOLD && s <= *holds.last().expect("holds")
+    };
     for (seq, est) in &run.kinematic {
-        if let Some(t) = truth_at(*seq) {
+        if let Some(t) = truth_at(*seq).filter(|t| manipulating(t)) {
             let e = align * est;
+            if std::env::var("TRACE").is_ok() && seq % 200 == 0 {
+                let d = e.translation.vector - t.2.translation.vector;
+                println!(
+                    "est {:.2} err {:+.4} {:+.4} {:+.4} ang {:.3}",
+                    t.1 as f64 * 1e-6,
+                    d.x,
+                    d.y,
+                    d.z,
+                    e.rotation.angle_to(&t.2.rotation).to_degrees()
+                );
+            }
             estimator_position_error = estimator_position_error
                 .max((e.translation.vector - t.2.translation.vector).norm());
             estimator_angle_error_deg =
@@ -169,7 +187,7 @@ fn measure(run: &Run, mode_fsm: i8, holds: &[f64]) -> Measured {
             .expect("truth at a hold's end")
             .0
     };
-    let first_hold = holds[0] - 2.5;
+    let first_hold = holds[0] - HOLD;
     let hold_start = truth_at(seq_at(first_hold)).expect("truth").2;
     let mut max_torso_drift: f64 = 0.0;
     for t in &run.truth {
@@ -296,7 +314,14 @@ fn three_legged_sweep(name: &str, text: &str, left: bool, seconds: f64, effector
     for seed in seeds_or(20) {
         let o = f.run(seed, |sim, log| {
             let mut run = ClosedLoop::new(URL, &scenario, seconds, log);
-            run.sim = sim;
+            run.sim = if std::env::var("IDEAL").is_ok() {
+                locoman_sim::SimConfig::ideal()
+            } else {
+                sim
+            };
+            if let Ok(t) = std::env::var("TILT") {
+                run.controller.estimation.kinematic_tilt_time = t.parse().unwrap();
+            }
             run
         });
         let run = read(&o.log, task, rotation_task, effector);
@@ -418,7 +443,9 @@ fn measure_loco(run: &Run, window: (f64, f64)) -> LocoMeasured {
         returned,
         damped,
         max_gripper_deviation_deg,
-        distance: (end.2.translation.vector - start.2.translation.vector).xy().norm(),
+        distance: (end.2.translation.vector - start.2.translation.vector)
+            .xy()
+            .norm(),
     }
 }
 
@@ -516,18 +543,54 @@ fn refused_requests_say_why_and_nothing_moves() {
             .clone()
     };
     for (at, fsm, needle) in [
-        (2.2, controller_status_t::FSM_STANCE, "too soon after entering stance"),
-        (4.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "during the entry transition"),
-        (4.3, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "during a transition"),
-        (6.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "outside its workspace"),
-        (7.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "larger than manipulation.max_ee_step"),
-        (8.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "outside its workspace"),
-        (8.5, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "a foot has no orientation"),
-        (9.0, controller_status_t::FSM_SINGLE_FOOT_MANIPULATION, "passes through stance"),
+        (
+            2.2,
+            controller_status_t::FSM_STANCE,
+            "too soon after entering stance",
+        ),
+        (
+            4.0,
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+            "during the entry transition",
+        ),
+        (
+            4.3,
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+            "during a transition",
+        ),
+        (
+            6.0,
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+            "outside its workspace",
+        ),
+        (
+            7.0,
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+            "larger than manipulation.max_ee_step",
+        ),
+        (
+            8.0,
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+            "outside its workspace",
+        ),
+        (
+            8.5,
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+            "a foot has no orientation",
+        ),
+        (
+            9.0,
+            controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+            "passes through stance",
+        ),
     ] {
         let s = status_after(at);
         assert_eq!(s.1, fsm, "at {at} s: {s:?}");
-        assert!(s.2.contains(needle), "at {at} s: {:?} lacks {needle:?}", s.2);
+        assert!(
+            s.2.contains(needle),
+            "at {at} s: {:?} lacks {needle:?}",
+            s.2
+        );
     }
     // The foot did not move while its targets were refused (truth, 5.9 to 9.4 s).
     let foot = |t: f64| {
@@ -539,13 +602,23 @@ fn refused_requests_say_why_and_nothing_moves() {
     };
     let still = (5.9..9.4)
         .step_by_f64(0.1)
+        .into_iter()
         .map(|t| (foot(t) - foot(5.9)).norm())
         .fold(0.0, f64::max);
-    println!("foot moved at most {:.2} mm while its targets were refused", still * 1e3);
+    println!(
+        "foot moved at most {:.2} mm while its targets were refused",
+        still * 1e3
+    );
     assert!(still < 0.002, "the foot moved {still} m");
     // And the mode was left properly afterwards.
-    assert_eq!(run.statuses.last().expect("statuses").1, controller_status_t::FSM_STANCE);
-    assert!(!run.statuses.iter().any(|s| s.1 == controller_status_t::FSM_DAMPING));
+    assert_eq!(
+        run.statuses.last().expect("statuses").1,
+        controller_status_t::FSM_STANCE
+    );
+    assert!(!run
+        .statuses
+        .iter()
+        .any(|s| s.1 == controller_status_t::FSM_DAMPING));
 }
 
 /// `a..b` in steps of `step`.

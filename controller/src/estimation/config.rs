@@ -64,6 +64,13 @@ pub struct EstimatorConfig {
     /// filter's reset takes its height from and the kinematic estimator solves with.
     /// Dimensionless. Default 0.5. Allowed 0 <..= 1.
     pub stance_threshold: f64,
+    /// Kinematic estimator: time constant, s, over which the roll and pitch solved from the
+    /// stance feet are pulled to the IMU's (relative to the estimator's reset). The feet's tilt
+    /// is fresh but turns millimetres of contact compression into tenths of a degree; the
+    /// IMU's does not drift but arrives late. So the fast part comes from the feet, the slow
+    /// part from the IMU (a complementary filter); yaw and position from the feet. 0 turns the
+    /// IMU off (the feet alone). Default 0.5. Allowed 0 ..= 100.
+    pub kinematic_tilt_time: f64,
     /// Foot force at which the force evidence of contact is 0.5, N. Default 20 (a trotting Go1
     /// puts about 60 N on each stance foot, a standing one about 30 N). Allowed 0 ..= 1000.
     pub contact_force_threshold: f64,
@@ -92,6 +99,7 @@ impl Default for EstimatorConfig {
             foot_height_noise: 0.005,
             swing_noise_scale: 1e6,
             stance_threshold: 0.5,
+            kinematic_tilt_time: 0.5,
             contact_force_threshold: 20.0,
             contact_force_width: 5.0,
             contact_plan_weight: 0.3,
@@ -116,7 +124,7 @@ impl EstimatorConfig {
     /// );
     /// ```
     pub fn validate(&self, source_name: &str) -> Result<(), ConfigError> {
-        let checks: [(&str, f64, Range); 14] = [
+        let checks: [(&str, f64, Range); 15] = [
             (
                 "gravity",
                 self.gravity,
@@ -171,6 +179,11 @@ impl EstimatorConfig {
                 "stance_threshold",
                 self.stance_threshold,
                 Range::left_open(0.0, 1.0, "0 <..= 1"),
+            ),
+            (
+                "kinematic_tilt_time",
+                self.kinematic_tilt_time,
+                Range::closed(0.0, 100.0, "0 ..= 100"),
             ),
             (
                 "contact_force_threshold",

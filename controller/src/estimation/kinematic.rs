@@ -157,6 +157,12 @@ fn jacobi_svd(H: &Matrix3<f64>) -> (Matrix3<f64>, Matrix3<f64>) {
 #[derive(Debug, Clone)]
 pub struct KinematicEstimator {
     stance_threshold: f64,
+    /// Time constant of the tilt's pull to the IMU's, s (0: off; see [`Self::update`]).
+    tilt_time: f64,
+    /// The roll and pitch added to the feet's, the slow part of the IMU's.
+    tilt_correction: [f64; 2],
+    /// Turns the IMU's world into this estimator's (fixed at the reset).
+    imu_to_world: UnitQuaternion<f64>,
     /// Feet's world positions `P_init` (valid where `anchored`).
     anchor: [Vector3<f64>; 4],
     anchored: [bool; 4],
@@ -171,6 +177,9 @@ impl KinematicEstimator {
     pub fn new(cfg: &EstimatorConfig) -> Self {
         KinematicEstimator {
             stance_threshold: cfg.stance_threshold,
+            tilt_time: cfg.kinematic_tilt_time,
+            tilt_correction: [0.0; 2],
+            imu_to_world: UnitQuaternion::identity(),
             anchor: [Vector3::zeros(); 4],
             anchored: [false; 4],
             estimate: BaseEstimate::default(),
@@ -210,6 +219,8 @@ impl KinematicEstimator {
             self.anchored[i] = w[i] >= self.stance_threshold;
             self.anchor[i] = R_WB * input.foot_position[i] + p_WB;
         }
+        self.imu_to_world = R_WB * input.imu_quat.inverse();
+        self.tilt_correction = [0.0; 2];
         self.estimate = BaseEstimate {
             position: *p_WB,
             orientation: *R_WB,
@@ -247,6 +258,7 @@ impl KinematicEstimator {
         let (count, weights) = self.anchored_stance(&w);
         let solved = if count >= 3 {
             kabsch(&self.anchor, &input.foot_position, &weights)
+                .map(|pose| self.with_imu_tilt(pose, input, &weights))
         } else {
             None
         };
@@ -292,6 +304,40 @@ impl KinematicEstimator {
     /// The last estimate.
     pub fn estimate(&self) -> &BaseEstimate {
         &self.estimate
+    }
+
+    /// With `tilt_time` > 0, the solved pose's roll and pitch pulled to the IMU's (relative to
+    /// the reset, so a constant attitude offset of the IMU cancels) by a complementary filter:
+    /// a correction that follows `IMU − feet` with that time constant is added to the feet's
+    /// tilt. Yaw is kept, and the position solved again for the orientation (weighted mean of
+    /// `anchor − R r`). The tilt of three or four feet a few decimetres apart turns
+    /// millimetres of contact compression into tenths of a degree; the IMU's gravity direction
+    /// does not drift, but its latency would slow the torso's orientation loop.
+    fn with_imu_tilt(
+        &mut self,
+        pose: (Rotation3<f64>, Vector3<f64>),
+        input: &EstimatorInput,
+        weights: &[f64; 4],
+    ) -> (Rotation3<f64>, Vector3<f64>) {
+        if self.tilt_time <= 0.0 {
+            return pose;
+        }
+        let (imu_roll, imu_pitch, _) = (self.imu_to_world * input.imu_quat).euler_angles();
+        let (roll, pitch, yaw) = pose.0.euler_angles();
+        let gain = (input.dt / self.tilt_time).clamp(0.0, 1.0);
+        let c = &mut self.tilt_correction;
+        c[0] += gain * (imu_roll - roll - c[0]);
+        c[1] += gain * (imu_pitch - pitch - c[1]);
+        let R = Rotation3::from_euler_angles(roll + c[0], pitch + c[1], yaw);
+        let mut p = Vector3::zeros();
+        let mut sum = 0.0;
+        for i in 0..4 {
+            if weights[i] > 0.0 {
+                p += weights[i] * (self.anchor[i] - R * input.foot_position[i]);
+                sum += weights[i];
+            }
+        }
+        (R, p / sum)
     }
 
     /// What the last `reset` or `update` did.
@@ -633,7 +679,11 @@ mod tests {
 
     #[test]
     fn kinematic_estimator_with_two_stance_feet_holds_and_says_so() {
-        let cfg = EstimatorConfig::default();
+        // The feet alone (the IMU's tilt would be the truth's, not the held pose's).
+        let cfg = EstimatorConfig {
+            kinematic_tilt_time: 0.0,
+            ..EstimatorConfig::default()
+        };
         let mut est = KinematicEstimator::new(&cfg);
         let zero = Vector3::zeros();
         let R0 = Rotation3::identity();
@@ -700,6 +750,61 @@ mod tests {
         let resumed = *est.update(&down);
         assert_eq!(est.status(), EstimateStatus::Fresh);
         locoman_test_support::assert_near!(resumed.position, held.position, 1e-12);
+    }
+
+    #[test]
+    fn the_tilt_comes_from_the_imu_when_a_foot_is_compressed() {
+        // One stance foot 2 mm lower than where it was anchored (a loaded foot sinks into a
+        // soft contact): from the feet alone the trunk seems to tilt; with the IMU's tilt
+        // pulled in, the tilt goes after a few time constants, and only that foot's share of
+        // the error is left in the position.
+        let zero = Vector3::zeros();
+        let p0 = Vector3::new(0.0, 0.0, 0.28);
+        let R0 = Rotation3::identity();
+        let mut sunk = STAND_FEET;
+        sunk[0].z -= 0.002;
+        let three = [1.0, 1.0, 1.0, 0.0];
+        let mut tilts = [0.0; 2];
+        for (k, tilt_time) in [0.0, 0.5].into_iter().enumerate() {
+            let cfg = EstimatorConfig {
+                kinematic_tilt_time: tilt_time,
+                ..EstimatorConfig::default()
+            };
+            let mut est = KinematicEstimator::new(&cfg);
+            est.reset(&input_over_fixed_feet(
+                &STAND_FEET,
+                &R0,
+                &p0,
+                &zero,
+                &zero,
+                [1.0; 4],
+            ));
+            let sunk_input = input_over_fixed_feet(&sunk, &R0, &p0, &zero, &zero, three);
+            let first = *est.update(&sunk_input);
+            // 5 s: ten time constants.
+            let mut e = first;
+            for _ in 0..2000 {
+                e = *est.update(&sunk_input);
+            }
+            let (roll, pitch, yaw) = e.orientation.euler_angles();
+            tilts[k] = roll.abs().max(pitch.abs()).to_degrees();
+            if tilt_time > 0.0 {
+                // The first update is the feet's alone (the filter starts from them).
+                assert!(first.orientation.angle() > 0.005);
+                assert!(roll.abs() < 1e-6 && pitch.abs() < 1e-6, "{roll} {pitch}");
+                assert!(yaw.abs() < 1e-3, "yaw {yaw}");
+                // reset() puts the world at the trunk: the trunk stays at its origin, to 2/3 mm.
+                assert!(e.position.norm() < 0.001, "{}", e.position);
+            }
+        }
+        println!(
+            "tilt from the feet {:.3}°, with the IMU {:.6}°",
+            tilts[0], tilts[1]
+        );
+        assert!(
+            tilts[0] > 0.3,
+            "three feet 0.26–0.38 m apart: 2 mm is about 0.5°"
+        );
     }
 
     #[test]

@@ -200,6 +200,13 @@ trait ModeHooks {
         [1.0; 4]
     }
 
+    /// Whether the contact plan is the contact, foot forces not consulted: the feet are set
+    /// down slowly and stand still, and a lightly loaded stance foot (the front one of three,
+    /// with the torso shifted back) reads too little force to count as standing.
+    fn contact_is_planned(&self) -> bool {
+        false
+    }
+
     /// Whether to send an ARM with this tick's command.
     fn wants_arm(&self, _state: &robot_state_t) -> bool {
         false
@@ -305,6 +312,11 @@ impl Mode {
     /// How much each foot is expected in contact, 0..1 (for the contact estimate).
     pub fn contact_plan(&self) -> [f64; 4] {
         dispatch!(self, m => m.contact_plan())
+    }
+
+    /// Whether the contact plan is taken as the contact (foot forces not consulted).
+    pub fn contact_is_planned(&self) -> bool {
+        dispatch!(self, m => m.contact_is_planned())
     }
 
     /// Whether to send an ARM with this tick's command (the robot side takes one only once it

@@ -117,6 +117,10 @@ impl ModeHooks for SingleFoot {
         self.legs.contact_plan()
     }
 
+    fn contact_is_planned(&self) -> bool {
+        true
+    }
+
     fn side(&self) -> Option<Side> {
         Some(self.legs.side)
     }

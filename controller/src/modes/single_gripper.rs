@@ -143,6 +143,10 @@ impl ModeHooks for SingleGripper {
         self.legs.contact_plan()
     }
 
+    fn contact_is_planned(&self) -> bool {
+        true
+    }
+
     fn side(&self) -> Option<Side> {
         Some(self.legs.side)
     }

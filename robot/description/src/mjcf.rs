@@ -87,7 +87,7 @@ impl World {
         xml.push_str(head);
         let _ = writeln!(
             xml,
-            "  <option timestep=\"{}\" gravity=\"{gx} {gy} {gz}\" integrator=\"implicitfast\"/>",
+            "  <option timestep=\"{}\" gravity=\"{gx} {gy} {gz}\" integrator=\"implicitfast\" cone=\"elliptic\" impratio=\"10\"/>",
             self.timestep
         );
         let _ = writeln!(xml, "  <worldbody>");
