@@ -84,9 +84,17 @@ fn main() {
         controller_status_t::FSM_STANCE,
         controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
     ] {
-        assert!(by_mode.contains_key(&needed), "the tour reached {}", FsmId::name_of(needed));
+        assert!(
+            by_mode.contains_key(&needed),
+            "the tour reached {}",
+            FsmId::name_of(needed)
+        );
     }
-    let file = out_dir.join(if quick { "modes-quick.json" } else { "modes.json" });
+    let file = out_dir.join(if quick {
+        "modes-quick.json"
+    } else {
+        "modes.json"
+    });
     let json = serde_json::json!({"tour_seconds": duration, "modes": rows});
     std::fs::write(&file, serde_json::to_string_pretty(&json).unwrap()).unwrap();
     println!("results: {}", file.display());
