@@ -9,7 +9,7 @@ use lcm::Lcm;
 use locoman_operator::gamepad::{
     self, EventReader, GamepadDevice, PadAction, PadState, ReadStatus,
 };
-use locoman_operator::teleop::{request_name, Effect, TeleopState};
+use locoman_operator::teleop::{request_name, Effect, TeleopState, SEND_RATE_HZ};
 use locoman_types::channels;
 use locoman_types::locoman::{controller_status_t, user_command_t};
 
@@ -19,7 +19,7 @@ use crate::terminal::{self, RawTerminal};
 use crate::{poll, wall_utime, StopSignals};
 
 /// The keyboard's and gamepad's rate.
-const PUBLISH_PERIOD: Duration = Duration::from_millis(50);
+const PUBLISH_PERIOD: Duration = Duration::from_millis(1000 / SEND_RATE_HZ as u64);
 /// The longest the loop waits without looking at the keys. The keyboard thread's channel
 /// cannot wake poll(2), so this bounds how late a key reaches the screen, or a quit key the
 /// last message.

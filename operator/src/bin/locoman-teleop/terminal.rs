@@ -102,8 +102,8 @@ fn restore() {
 }
 
 /// The keys of one key event. crossterm reads ESC followed by a key as Alt+key; the teleop
-/// has always taken that as Esc, then the key. Other control chords, arrows, function keys
-/// and key releases are no keys of the teleop.
+/// has always taken that as Esc, then the key. Other control chords, arrows, function keys,
+/// Shift+Tab and key releases are no keys of the teleop.
 pub fn keys_of(ev: KeyEvent) -> impl Iterator<Item = Key> {
     let keys = if ev.kind == KeyEventKind::Release {
         [None, None]
@@ -116,6 +116,7 @@ pub fn keys_of(ev: KeyEvent) -> impl Iterator<Item = Key> {
             KeyCode::Char(c) if alt => [Some(Key::Esc), Some(Key::Char(c))],
             KeyCode::Char(c) => [Some(Key::Char(c)), None],
             KeyCode::Esc => [Some(Key::Esc), None],
+            KeyCode::Tab => [Some(Key::Tab), None],
             _ => [None, None],
         }
     };
@@ -168,6 +169,12 @@ mod tests {
             [Key::CtrlC]
         );
         assert_eq!(keys(KeyCode::Esc, none), [Key::Esc]);
+        assert_eq!(keys(KeyCode::Tab, none), [Key::Tab]);
+        // Shifted punctuation arrives as its own character: `{` is not `[`.
+        assert_eq!(
+            keys(KeyCode::Char('{'), KeyModifiers::SHIFT),
+            [Key::Char('{')]
+        );
         // ESC then x, read as Alt+x.
         assert_eq!(
             keys(KeyCode::Char('x'), KeyModifiers::ALT),
@@ -182,6 +189,7 @@ mod tests {
             (KeyCode::Left, KeyModifiers::NONE),
             (KeyCode::F(5), KeyModifiers::NONE),
             (KeyCode::Enter, KeyModifiers::NONE),
+            (KeyCode::BackTab, KeyModifiers::SHIFT),
             (KeyCode::Char('w'), KeyModifiers::CONTROL),
         ] {
             assert_eq!(keys(code, modifiers), [], "{code:?} {modifiers:?}");
