@@ -5,39 +5,41 @@ use std::path::PathBuf;
 
 use clap::error::ErrorKind;
 use clap::{CommandFactory, Parser};
-use locoman_operator::teleop::DEFAULT_MAX_VELOCITY;
+use locoman_operator::gamepad;
+use locoman_operator::teleop::{self, DEFAULT_MAX_VELOCITY, MAX_EE_MESSAGE};
+
+use crate::screen::HELP_WIDTH;
 
 const USAGE: &str = "\
 locoman-teleop [--lcm-url URL] [--max-velocity VX,VY,WZ]
        locoman-teleop [--lcm-url URL] [--max-velocity VX,VY,WZ] --gamepad [DEVICE]
        locoman-teleop [--lcm-url URL] --scenario FILE";
 
-const MODES: &str = "\
+/// The long help after the flags: the three modes, every key and the gamepad mapping (the
+/// last two made from the tables the teleop runs on).
+fn modes_help() -> String {
+    format!(
+        "\
 Keyboard mode (default; stdin must be a terminal): publishes the current command at 20 Hz and
 shows the controller's state from LOCOMAN_STATUS. Keys:
-  0 passive   1 stance   2 locomotion      (0 and 1 also zero the velocity)
-  w/s vx +/-0.05 m/s   a/d vy +/-0.05 m/s   q/e yaw rate +/-0.1 rad/s   space: zero velocity
-  torso offset (used in stance):
-  i/k x +/-0.01 m   j/l y +/-0.01 m   u/o z +/-0.01 m
-  t/g roll +/-0.05 rad   r/f pitch +/-0.05 rad   y/h yaw +/-0.05 rad   z: zero offsets
-  x, Esc or Ctrl-C: send zero velocity and quit
-A mode key is sent once, in the next message; every other message asks for no mode change.
-Values clip to the operator limits of DESIGN §6: velocity +/-0.2 m/s, +/-0.2 m/s, +/-0.3 rad/s
-(see --max-velocity); torso offset +/-0.06, +/-0.06, +/-0.2 m, +/-0.3, +/-0.3, +/-0.4 rad.
+{keys}\
+A mode key is sent once, in the next message; every other message asks for no mode change. So is
+each end-effector key press: its increment goes out in one message only, on the side's entry of
+ee_delta (a held key sends one per autorepeat), and the controller refuses an increment that
+leaves the workspace or the joint limits, saying why on the screen. The side and the gripper
+openings go with every message. Values clip to the operator limits of DESIGN §6: velocity
++/-0.2 m/s, +/-0.2 m/s, +/-0.3 rad/s (see --max-velocity); torso offset +/-0.06, +/-0.06,
++/-0.2 m, +/-0.3, +/-0.3, +/-0.4 rad; gripper 0 (closed) .. 1 (open); one message's increment
+to {ee_m} m and {ee_rad} rad (norms; the controller refuses more than 0.15 m or 0.6 rad).
 
 Gamepad mode (--gamepad [DEVICE]): reads a gamepad from /dev/input/eventN (DEVICE, else the
 first one found that has a South/A button; needs read access, usually membership of the `input`
 group) and publishes at 20 Hz like keyboard mode. If stdin is a terminal, the screen is shown
-and every key above works too; otherwise Ctrl-C (SIGINT/SIGTERM) stops it. Mapping:
-  left stick   up/down: vx, left/right: vy (left = +)   right stick left/right: yaw rate (left = +)
-               proportional, full deflection = the --max-velocity limit; 10% dead zone; a
-               stick only sets the velocity when it moves
-  A / cross    stance       Y / triangle  locomotion   B / circle  passive   (on the press;
-               stance and passive also zero the velocity, like 1 and 0)
-  d-pad        up/down torso x +/-0.01 m, left/right y +/-0.01 m (like i/k, j/l)
-  RB / LB      torso z +/-0.01 m (like u/o)   X / square: zero offsets (like z)
-  Back/Select  send zero velocity and quit (like x); so does unplugging the gamepad
-DEVICE may also be a pipe or file of recorded input_event records (24 bytes each).
+and every key above works too; otherwise Ctrl-C (SIGINT/SIGTERM) stops it. Mapping (buttons
+act when pressed, once):
+{pad}\
+Unplugging the gamepad stops the tool like Back/Select. DEVICE may also be a pipe or file of
+recorded input_event records (24 bytes each).
 
 Scenario mode (--scenario FILE): no keyboard. Replays a timed list of commands (TOML, see
 controller/scenarios/default.toml) against the robot clock read from LOCOMAN_STATE, publishing
@@ -51,11 +53,17 @@ Exit status: 0 when the keyboard or gamepad mode ends (a quit key, Back/Select, 
 SIGHUP, SIGQUIT, the terminal or the gamepad gone; each sends zero velocity first and restores
 the terminal) and when a scenario has sent its last step; 1 on an error, on bad arguments and
 when a signal interrupts a scenario (after sending zero velocity). A second signal of the same
-kind ends the tool at once with status 128 + the signal's number.";
+kind ends the tool at once with status 128 + the signal's number.",
+        keys = teleop::key_help_text(2, HELP_WIDTH),
+        pad = gamepad::pad_help_text(2, HELP_WIDTH),
+        ee_m = MAX_EE_MESSAGE[0],
+        ee_rad = MAX_EE_MESSAGE[1],
+    )
+}
 
 /// Sends operator commands (user_command_t) to locoman-controller on LOCOMAN_USER.
 #[derive(Debug, Parser)]
-#[command(name = "locoman-teleop", override_usage = USAGE, after_help = MODES)]
+#[command(name = "locoman-teleop", override_usage = USAGE, after_help = modes_help())]
 pub struct Cli {
     /// LCM URL (default: $LCM_DEFAULT_URL, else udpm://239.255.76.67:7667?ttl=0)
     #[arg(long = "lcm-url", value_name = "URL")]

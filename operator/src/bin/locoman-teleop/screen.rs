@@ -4,10 +4,15 @@
 use std::fmt::Write as _;
 use std::time::Duration;
 
-use locoman_operator::teleop::{request_name, TeleopState};
+use locoman_operator::gamepad;
+use locoman_operator::teleop::{self, request_name, TeleopState};
 use locoman_types::channels;
+use locoman_types::joints::Side;
 use locoman_types::locoman::{controller_status_t, user_command_t};
 use locoman_types::modes::FsmId;
+
+/// The width the help is wrapped to.
+pub const HELP_WIDTH: usize = 100;
 
 fn qp_name(code: i8) -> &'static str {
     use controller_status_t as s;
@@ -44,20 +49,27 @@ pub enum Source<'a> {
     Gamepad(&'a str),
 }
 
-const KEYBOARD_HELP: &str = "\
-  0 passive   1 stance   2 locomotion      (0 and 1 also zero the velocity)
-  w/s vx ±0.05   a/d vy ±0.05   q/e yaw rate ±0.1   space zero velocity
-  torso (stance)  i/k x ±0.01  j/l y ±0.01  u/o z ±0.01 m
-                  t/g roll ±0.05  r/f pitch ±0.05  y/h yaw ±0.05 rad   z zero
-  x, Esc or Ctrl-C  zero velocity and quit
-";
+/// The side of a single-arm mode the controller is in, if it is in one.
+fn controller_side(st: &controller_status_t) -> Option<Side> {
+    let sided = FsmId::from_code(st.fsm_state)
+        .and_then(FsmId::mode)
+        .is_some_and(|m| m.is_sided());
+    sided.then(|| Side::from_code(st.side)).flatten()
+}
 
-const GAMEPAD_HELP: &str = "\
-  A stance   Y locomotion   B passive   (stance and passive also zero the velocity)
-  left stick vx, vy   right stick yaw rate   (full deflection = the limits)
-  torso (stance)  d-pad x/y ±0.01 m   RB/LB z ±0.01 m   X zero
-  Back/Select, x, Esc or Ctrl-C  zero velocity and quit   (the keyboard's keys work too)
-";
+/// `x +0.010  y +0.000  z +0.000 m   roll +0.000  pitch +0.000  yaw +0.000 rad`.
+fn pose6(v: &[f64; 6], digits: usize) -> String {
+    format!(
+        "x {:+.d$}  y {:+.d$}  z {:+.d$} m   roll {:+.d$}  pitch {:+.d$}  yaw {:+.d$} rad",
+        v[0],
+        v[1],
+        v[2],
+        v[3],
+        v[4],
+        v[5],
+        d = digits
+    )
+}
 
 /// The whole screen. `status` is the last LOCOMAN_STATUS and its age; `last` the last message
 /// sent; `last_mode` the last mode request sent and its seq.
@@ -69,15 +81,13 @@ pub fn render(
     last: Option<&user_command_t>,
     last_mode: Option<(i8, i64)>,
 ) -> String {
-    let mut s = String::with_capacity(2048);
+    let mut s = String::with_capacity(4096);
     let v = state.velocity();
     let o = state.torso_offset();
     let mv = state.max_velocity();
     match source {
         Source::Keyboard => {
             let _ = writeln!(s, "locoman-teleop  keyboard  LCM {url}");
-            s.push('\n');
-            s.push_str(KEYBOARD_HELP);
         }
         Source::Gamepad(name) => {
             let _ = writeln!(
@@ -85,15 +95,18 @@ pub fn render(
                 "locoman-teleop  gamepad {}  LCM {url}",
                 one_line(name, 60)
             );
-            s.push('\n');
-            s.push_str(GAMEPAD_HELP);
         }
     }
     s.push('\n');
+    let mut their_side = None;
     match status {
         None => s.push_str("controller  no LOCOMAN_STATUS yet\n\n"),
         Some((st, age)) => {
             let _ = write!(s, "controller  {}", FsmId::name_of(st.fsm_state));
+            their_side = controller_side(st);
+            if let Some(side) = their_side {
+                let _ = write!(s, " ({})", side.name());
+            }
             if st.target_state != st.fsm_state || st.transition_progress < 1.0 {
                 let _ = write!(
                     s,
@@ -151,6 +164,47 @@ pub fn render(
         "  torso     x {:+.2}  y {:+.2}  z {:+.2} m   roll {:+.2}  pitch {:+.2}  yaw {:+.2} rad",
         o[0], o[1], o[2], o[3], o[4], o[5]
     );
+    let g = state.gripper();
+    let _ = write!(
+        s,
+        "  arm       side {}   gripper right {:.2}  left {:.2}",
+        state.side().name(),
+        g[0],
+        g[1]
+    );
+    if let Some(theirs) = their_side.filter(|&t| t != state.side()) {
+        let _ = write!(s, "   controller's arm: {} (Tab switches)", theirs.name());
+    }
+    s.push('\n');
+    let stick = state.ee_stick();
+    if stick != [0.0; 6] {
+        let _ = writeln!(s, "  stick     {} per message", pose6(&stick, 4));
+    }
+    match state.last_ee() {
+        None => s.push_str("  increment (none sent yet)\n"),
+        Some(sent) => {
+            for side in Side::ALL {
+                let d = &sent.delta[side.index()];
+                if *d != [0.0; 6] {
+                    let _ = writeln!(
+                        s,
+                        "  increment seq {} {:<5}  {}",
+                        sent.seq,
+                        side.name(),
+                        pose6(d, 3)
+                    );
+                }
+            }
+        }
+    }
+    s.push('\n');
+    match source {
+        Source::Keyboard => s.push_str(&teleop::key_help_text(2, HELP_WIDTH)),
+        Source::Gamepad(_) => {
+            s.push_str(&gamepad::pad_help_text(2, HELP_WIDTH));
+            s.push_str("  (x, Esc or Ctrl-C quit too, and every key works as in keyboard mode)\n");
+        }
+    }
     s
 }
 
@@ -174,11 +228,66 @@ mod tests {
             screen.contains("gamepad Xbox Wireless Controller (/dev/input/event5)"),
             "{screen}"
         );
-        assert!(
-            screen.contains("A stance   Y locomotion   B passive"),
-            "{screen}"
-        );
+        for needle in [
+            "A / cross    stance (like 1)",
+            "with LT / L2 held",
+            "A / cross    single_foot_manipulation (like 3)",
+            "every key works as in keyboard mode",
+        ] {
+            assert!(screen.contains(needle), "{needle:?} not in\n{screen}");
+        }
         assert!(!screen.contains("w/s vx"), "{screen}");
+    }
+
+    #[test]
+    fn screen_shows_the_side_the_grippers_and_the_last_increment() {
+        let mut s = TeleopState::new(DEFAULT_MAX_VELOCITY);
+        let screen = render("memq://", Source::Keyboard, &s, None, None, None);
+        for needle in [
+            "side RIGHT   gripper right 0.00  left 0.00",
+            "increment (none sent yet)",
+            "[/] x ±0.01 m",
+            "Tab side right/left",
+        ] {
+            assert!(screen.contains(needle), "{needle:?} not in\n{screen}");
+        }
+        for c in ['\t', 'v', 'v', '[', '<'] {
+            let key = if c == '\t' { Key::Tab } else { Key::Char(c) };
+            s.apply(key);
+        }
+        let msg = s.next_message(1);
+        // The controller holds the right arm in single-gripper manipulation.
+        let st = controller_status_t {
+            fsm_state: controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION,
+            target_state: controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION,
+            side: user_command_t::SIDE_RIGHT,
+            transition_progress: 1.0,
+            ..Default::default()
+        };
+        let screen = render(
+            "memq://",
+            Source::Keyboard,
+            &s,
+            Some((&st, Duration::ZERO)),
+            Some(&msg),
+            None,
+        );
+        for needle in [
+            "controller  SINGLE_GRIPPER_MANIPULATION (RIGHT)   QP",
+            "side LEFT   gripper right 0.00  left 0.50",
+            "left 0.50   controller's arm: RIGHT (Tab switches)",
+            "increment seq 1 LEFT   x +0.010  y +0.000  z +0.000 m   roll +0.000  pitch +0.087",
+        ] {
+            assert!(screen.contains(needle), "{needle:?} not in\n{screen}");
+        }
+        assert!(!screen.contains("stick "), "{screen}");
+        if std::env::var_os("LOCOMAN_PRINT_SCREEN").is_some() {
+            println!("{screen}");
+            println!(
+                "{}",
+                render("memq://", Source::Gamepad("pad"), &s, None, None, None)
+            );
+        }
     }
 
     #[test]

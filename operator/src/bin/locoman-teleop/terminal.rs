@@ -65,11 +65,14 @@ impl RawTerminal {
     }
 
     /// Draws `screen` over the last one, clearing what is left of it. Raw mode turns off the
-    /// terminal's newline translation, so lines end in `\r\n`.
+    /// terminal's newline translation, so lines end in `\r\n`. A screen taller than the
+    /// terminal is cut ([`fit_rows`]): the line after the last row would scroll it.
     pub fn draw(&self, screen: &str) -> std::io::Result<()> {
+        // window_size, not size: size falls back to running tput, twice per frame.
+        let rows = terminal::window_size().map_or(0, |w| usize::from(w.rows));
         let mut out = std::io::stdout().lock();
         queue!(out, cursor::MoveTo(0, 0))?;
-        for line in screen.lines() {
+        for line in fit_rows(screen, rows) {
             queue!(
                 out,
                 Print(line),
@@ -80,6 +83,18 @@ impl RawTerminal {
         queue!(out, terminal::Clear(ClearType::FromCursorDown))?;
         out.flush()
     }
+}
+
+/// The lines of `screen` that fit in `rows` terminal rows, one left free; the last one says
+/// what was cut. `rows` 0 (a size the terminal does not tell) cuts nothing.
+pub fn fit_rows(screen: &str, rows: usize) -> Vec<&str> {
+    let lines: Vec<&str> = screen.lines().collect();
+    if rows < 2 || lines.len() < rows {
+        return lines;
+    }
+    let mut kept = lines[..rows - 2].to_vec();
+    kept.push("… (a taller terminal shows the rest of the help)");
+    kept
 }
 
 impl Drop for RawTerminal {
@@ -180,6 +195,17 @@ mod tests {
             keys(KeyCode::Char('x'), KeyModifiers::ALT),
             [Key::Esc, Key::Char('x')]
         );
+    }
+
+    #[test]
+    fn a_screen_taller_than_the_terminal_is_cut_before_it_scrolls() {
+        let screen = "a\nb\nc\nd\n";
+        assert_eq!(fit_rows(screen, 0), ["a", "b", "c", "d"], "size unknown");
+        assert_eq!(fit_rows(screen, 5), ["a", "b", "c", "d"]);
+        let cut = fit_rows(screen, 4);
+        assert_eq!(cut.len(), 3);
+        assert_eq!(&cut[..2], ["a", "b"]);
+        assert!(cut[2].contains("taller terminal"));
     }
 
     #[test]
