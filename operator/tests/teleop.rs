@@ -26,6 +26,8 @@ const URL_SIGTERM: &str = "udpm://239.255.76.67:7764?ttl=0";
 const URL_QUIT_KEYS: &str = "udpm://239.255.76.67:7765?ttl=0";
 const URL_GAMEPAD: &str = "udpm://239.255.76.67:7766?ttl=0";
 const URL_SIGINT: &str = "udpm://239.255.76.67:7767?ttl=0";
+const URL_ARM_KEYS: &str = "udpm://239.255.76.67:7768?ttl=0";
+const URL_ARM_PAD: &str = "udpm://239.255.76.67:7769?ttl=0";
 const BIN: &str = env!("CARGO_BIN_EXE_locoman-teleop");
 const WAIT: Duration = Duration::from_secs(10);
 
@@ -593,6 +595,57 @@ fn ctrl_c_and_esc_quit_like_x() {
     }
 }
 
+#[test]
+fn arm_keys_send_the_side_one_increment_per_press_and_the_gripper() {
+    locoman_test_support::in_netns!();
+    let mut kb = Keyboard::start(URL_ARM_KEYS);
+    // Tab picks the left side, 4 asks for single-gripper manipulation on it, v opens the left
+    // gripper a quarter; shifted punctuation is its own key: `[` moves along x, `{` rolls.
+    kb.type_keys(b"\t4vv");
+    let mode = kb.wait_for("single-gripper request", |m| {
+        m.mode_request == user_command_t::MODE_SINGLE_GRIPPER_MANIPULATION
+    });
+    assert_eq!(mode.side, user_command_t::SIDE_LEFT);
+    kb.wait_for("left gripper half open", |m| {
+        m.gripper_command == [0.0, 0.5]
+    });
+    kb.type_keys(b"[{");
+    let moved = kb.wait_for("an increment", |m| m.ee_delta != [[0.0; 6]; 2]);
+    // Both presses are in one message or two, each sent once, on the left side's entry.
+    let later = kb.wait_for("three more messages", |m| m.seq >= moved.seq + 3);
+    let sum = kb
+        .log
+        .iter()
+        .filter(|m| m.seq <= later.seq)
+        .fold([[0.0; 6]; 2], |mut acc, m| {
+            for (a, d) in acc.iter_mut().flatten().zip(m.ee_delta.iter().flatten()) {
+                *a += d;
+            }
+            acc
+        });
+    assert_eq!(sum[0], [0.0; 6], "nothing for the right side");
+    assert_eq!(sum[1][..3], [0.01, 0.0, 0.0]);
+    assert!((sum[1][3] - 5f64.to_radians()).abs() < 1e-12, "{sum:?}");
+    assert_eq!(later.ee_delta, [[0.0; 6]; 2], "sent once");
+    assert_eq!(
+        (later.side, later.gripper_command),
+        (user_command_t::SIDE_LEFT, [0.0, 0.5]),
+        "the side and the gripper stay"
+    );
+    kb.type_keys(b"x");
+    let status = kb.wait_exit();
+    assert!(status.success(), "{status}");
+    let last = kb.log.last().unwrap();
+    assert_eq!(last.ee_delta, [[0.0; 6]; 2]);
+    assert_eq!(
+        last.gripper_command,
+        [0.0, 0.5],
+        "quitting does not open a gripper"
+    );
+    kb.assert_terminal_restored();
+    kb.assert_seq_contiguous();
+}
+
 // ------------------------------------------------------------------------------------------
 // Gamepad mode, fed through a FIFO
 
@@ -808,6 +861,155 @@ fn gamepad_events_become_commands_and_closing_the_device_stops() {
     );
     assert!(stdout.contains("mode request stance"), "stdout:\n{stdout}");
     let _ = std::fs::remove_file(&fifo);
+}
+
+/// A `locoman-teleop --gamepad FIFO` with stdin closed, once it has the FIFO open: the write
+/// end is the gamepad.
+struct FifoPad {
+    child: Child,
+    pad: File,
+    fifo: std::path::PathBuf,
+    stdout: JoinHandle<String>,
+    stderr: JoinHandle<String>,
+}
+
+impl FifoPad {
+    fn start(url: &str, name: &str) -> FifoPad {
+        let fifo = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+            .join(format!("teleop-{name}-{}.fifo", std::process::id()));
+        let _ = std::fs::remove_file(&fifo);
+        let c_path = std::ffi::CString::new(fifo.to_str().unwrap()).unwrap();
+        // SAFETY: a NUL-terminated path.
+        assert_eq!(unsafe { libc::mkfifo(c_path.as_ptr(), 0o600) }, 0, "mkfifo");
+        let (mut child, stdout, stderr) = spawn(&[
+            "--lcm-url".as_ref(),
+            url.as_ref(),
+            "--gamepad".as_ref(),
+            fifo.as_os_str(),
+        ]);
+        let deadline = Instant::now() + WAIT;
+        let pad = loop {
+            match std::fs::OpenOptions::new()
+                .write(true)
+                .custom_flags(libc::O_NONBLOCK)
+                .open(&fifo)
+            {
+                Ok(f) => break f,
+                Err(e) if e.raw_os_error() == Some(libc::ENXIO) => {}
+                Err(e) => panic!("open the FIFO for writing: {e}"),
+            }
+            if let Some(status) = child.try_wait().unwrap() {
+                panic!(
+                    "locoman-teleop exited early ({status}): {}",
+                    stderr.join().unwrap()
+                );
+            }
+            if Instant::now() > deadline {
+                kill_on_timeout(&mut child, "locoman-teleop never opened the FIFO");
+            }
+            thread::sleep(Duration::from_millis(5));
+        };
+        FifoPad {
+            child,
+            pad,
+            fifo,
+            stdout,
+            stderr,
+        }
+    }
+
+    fn send(&mut self, events: &[(u16, u16, i32)]) {
+        self.pad.write_all(&frame(events)).unwrap();
+    }
+}
+
+#[test]
+fn gamepad_lt_layer_moves_the_arm_per_message_and_stops_with_the_device() {
+    use locoman_operator::gamepad::{ABS_Z, BTN_START, BTN_TR, BTN_WEST};
+    locoman_test_support::in_netns!();
+    let lcm = Lcm::new(Some(URL_ARM_PAD)).unwrap();
+    let users = subscribe_users(&lcm);
+    let mut p = FifoPad::start(URL_ARM_PAD, "arm");
+    let mut log = Vec::new();
+    let mut wait_for = |p: &mut FifoPad, what: &str, pred: &dyn Fn(&user_command_t) -> bool| {
+        let mut seen = log.len();
+        let deadline = Instant::now() + WAIT;
+        loop {
+            lcm.handle_timeout(Duration::from_millis(10)).unwrap();
+            log.extend(users.try_iter());
+            if let Some(i) = log[seen..].iter().position(pred) {
+                return (log[seen + i].clone(), log.clone());
+            }
+            seen = log.len();
+            if Instant::now() > deadline {
+                let last = log.last().cloned();
+                kill_on_timeout(
+                    &mut p.child,
+                    &format!("no command with {what} within {WAIT:?}; last received {last:?}"),
+                );
+            }
+        }
+    };
+    wait_for(&mut p, "anything", &|_| true);
+
+    // Start: the left side. LT + X: single-gripper manipulation; LT + RB opens the gripper.
+    p.send(&[(EV_KEY, BTN_START, 1)]);
+    p.send(&[(EV_ABS, ABS_Z, 255)]);
+    p.send(&[(EV_KEY, BTN_WEST, 1)]);
+    p.send(&[(EV_KEY, BTN_TR, 1)]);
+    let (m, _) = wait_for(&mut p, "single-gripper request", &|m| {
+        m.mode_request == user_command_t::MODE_SINGLE_GRIPPER_MANIPULATION
+    });
+    assert_eq!(m.side, user_command_t::SIDE_LEFT);
+    wait_for(&mut p, "the left gripper a quarter open", &|m| {
+        m.gripper_command == [0.0, 0.25]
+    });
+
+    // LT held, left stick fully up: +x on the left side, half a key step in every message,
+    // and no velocity.
+    p.send(&[(EV_ABS, ABS_Y, -32768)]);
+    let (first, _) = wait_for(&mut p, "a stick increment", &|m| m.ee_delta[1][0] > 0.0);
+    let (_, all) = wait_for(&mut p, "three more", &|m| m.seq >= first.seq + 3);
+    for m in all.iter().filter(|m| m.seq >= first.seq) {
+        assert_eq!(
+            m.ee_delta,
+            [[0.0; 6], [0.005, 0.0, 0.0, 0.0, 0.0, 0.0]],
+            "{m:?}"
+        );
+        assert_eq!(m.velocity, [0.0; 3], "{m:?}");
+    }
+
+    // Closing the device: the arm stops with the last message.
+    drop(p.pad);
+    let deadline = Instant::now() + WAIT;
+    let status = loop {
+        collect(&lcm, &users, &mut log);
+        if let Some(status) = p.child.try_wait().unwrap() {
+            break status;
+        }
+        if Instant::now() > deadline {
+            kill_on_timeout(
+                &mut p.child,
+                "locoman-teleop did not stop when the FIFO closed",
+            );
+        }
+        thread::sleep(Duration::from_millis(5));
+    };
+    let settle = Instant::now() + Duration::from_millis(200);
+    while Instant::now() < settle {
+        collect(&lcm, &users, &mut log);
+        thread::sleep(Duration::from_millis(5));
+    }
+    let (stdout, stderr) = (p.stdout.join().unwrap(), p.stderr.join().unwrap());
+    assert!(status.success(), "{status}\nstderr:\n{stderr}");
+    let last = log.last().unwrap();
+    assert_eq!(last.ee_delta, [[0.0; 6]; 2], "{last:?}");
+    assert_eq!(last.gripper_command, [0.0, 0.25]);
+    assert!(
+        stdout.contains("mode request single_gripper_manipulation"),
+        "stdout:\n{stdout}"
+    );
+    let _ = std::fs::remove_file(&p.fifo);
 }
 
 #[test]
