@@ -65,11 +65,14 @@ impl RawTerminal {
     }
 
     /// Draws `screen` over the last one, clearing what is left of it. Raw mode turns off the
-    /// terminal's newline translation, so lines end in `\r\n`.
+    /// terminal's newline translation, so lines end in `\r\n`. A screen taller than the
+    /// terminal is cut ([`fit_rows`]): the line after the last row would scroll it.
     pub fn draw(&self, screen: &str) -> std::io::Result<()> {
+        // window_size, not size: size falls back to running tput, twice per frame.
+        let rows = terminal::window_size().map_or(0, |w| usize::from(w.rows));
         let mut out = std::io::stdout().lock();
         queue!(out, cursor::MoveTo(0, 0))?;
-        for line in screen.lines() {
+        for line in fit_rows(screen, rows) {
             queue!(
                 out,
                 Print(line),
@@ -80,6 +83,18 @@ impl RawTerminal {
         queue!(out, terminal::Clear(ClearType::FromCursorDown))?;
         out.flush()
     }
+}
+
+/// The lines of `screen` that fit in `rows` terminal rows, one left free; the last one says
+/// what was cut. `rows` 0 (a size the terminal does not tell) cuts nothing.
+pub fn fit_rows(screen: &str, rows: usize) -> Vec<&str> {
+    let lines: Vec<&str> = screen.lines().collect();
+    if rows < 2 || lines.len() < rows {
+        return lines;
+    }
+    let mut kept = lines[..rows - 2].to_vec();
+    kept.push("… (a taller terminal shows the rest of the help)");
+    kept
 }
 
 impl Drop for RawTerminal {
@@ -102,8 +117,8 @@ fn restore() {
 }
 
 /// The keys of one key event. crossterm reads ESC followed by a key as Alt+key; the teleop
-/// has always taken that as Esc, then the key. Other control chords, arrows, function keys
-/// and key releases are no keys of the teleop.
+/// has always taken that as Esc, then the key. Other control chords, arrows, function keys,
+/// Shift+Tab and key releases are no keys of the teleop.
 pub fn keys_of(ev: KeyEvent) -> impl Iterator<Item = Key> {
     let keys = if ev.kind == KeyEventKind::Release {
         [None, None]
@@ -116,6 +131,7 @@ pub fn keys_of(ev: KeyEvent) -> impl Iterator<Item = Key> {
             KeyCode::Char(c) if alt => [Some(Key::Esc), Some(Key::Char(c))],
             KeyCode::Char(c) => [Some(Key::Char(c)), None],
             KeyCode::Esc => [Some(Key::Esc), None],
+            KeyCode::Tab => [Some(Key::Tab), None],
             _ => [None, None],
         }
     };
@@ -168,11 +184,28 @@ mod tests {
             [Key::CtrlC]
         );
         assert_eq!(keys(KeyCode::Esc, none), [Key::Esc]);
+        assert_eq!(keys(KeyCode::Tab, none), [Key::Tab]);
+        // Shifted punctuation arrives as its own character: `{` is not `[`.
+        assert_eq!(
+            keys(KeyCode::Char('{'), KeyModifiers::SHIFT),
+            [Key::Char('{')]
+        );
         // ESC then x, read as Alt+x.
         assert_eq!(
             keys(KeyCode::Char('x'), KeyModifiers::ALT),
             [Key::Esc, Key::Char('x')]
         );
+    }
+
+    #[test]
+    fn a_screen_taller_than_the_terminal_is_cut_before_it_scrolls() {
+        let screen = "a\nb\nc\nd\n";
+        assert_eq!(fit_rows(screen, 0), ["a", "b", "c", "d"], "size unknown");
+        assert_eq!(fit_rows(screen, 5), ["a", "b", "c", "d"]);
+        let cut = fit_rows(screen, 4);
+        assert_eq!(cut.len(), 3);
+        assert_eq!(&cut[..2], ["a", "b"]);
+        assert!(cut[2].contains("taller terminal"));
     }
 
     #[test]
@@ -182,6 +215,7 @@ mod tests {
             (KeyCode::Left, KeyModifiers::NONE),
             (KeyCode::F(5), KeyModifiers::NONE),
             (KeyCode::Enter, KeyModifiers::NONE),
+            (KeyCode::BackTab, KeyModifiers::SHIFT),
             (KeyCode::Char('w'), KeyModifiers::CONTROL),
         ] {
             assert_eq!(keys(code, modifiers), [], "{code:?} {modifiers:?}");
