@@ -47,6 +47,8 @@ struct Run {
     truth: Vec<(i64, i64, Isometry3<f64>, Vector3<f64>, UnitQuaternion<f64>)>,
     /// Kinematic estimates: (state_seq, pose).
     kinematic: Vec<(i64, Isometry3<f64>)>,
+    /// Kalman estimates: (state_seq, pose).
+    kalman: Vec<(i64, Isometry3<f64>)>,
     /// The end-effector task's reference: (state_seq, position or rotation vector).
     reference: Vec<(i64, Vector3<f64>)>,
     reference_rotation: Vec<(i64, Vector3<f64>)>,
@@ -87,12 +89,14 @@ fn read(log: &Path, task: &str, rotation_task: &str, effector: Effector) -> Run 
             }
             channels::ESTIMATE => {
                 let e: estimator_state_t = ev.decode().expect("estimate");
+                let pose = Isometry3::from_parts(
+                    Translation3::from(Vector3::from(e.position)),
+                    quat(e.orientation),
+                );
                 if e.estimator == estimator_state_t::ESTIMATOR_KINEMATIC {
-                    let pose = Isometry3::from_parts(
-                        Translation3::from(Vector3::from(e.position)),
-                        quat(e.orientation),
-                    );
                     run.kinematic.push((e.state_seq, pose));
+                } else if e.estimator == estimator_state_t::ESTIMATOR_KALMAN {
+                    run.kalman.push((e.state_seq, pose));
                 }
             }
             channels::WBIC => {
@@ -401,8 +405,9 @@ fn single_gripper_left_over_20_seeds() {
     );
 }
 
-/// Figures of a loco-manipulation run: the gripper's true orientation against the one it had
-/// when the trot at the commanded speed began, over `window` (s).
+/// Figures of a loco-manipulation run: the gripper's true orientation against its target (in
+/// the Kalman filter's world, carried into the simulator's at the window's start), over
+/// `window` (s).
 struct LocoMeasured {
     entered: bool,
     returned: bool,
@@ -434,9 +439,42 @@ fn measure_loco(run: &Run, window: (f64, f64)) -> LocoMeasured {
         .collect();
     let start = inside.first().expect("truth in the window");
     let end = inside.last().expect("truth in the window");
+    // The target, held in the Kalman filter's world, carried into the simulator's by the
+    // estimate and the truth at the window's start.
+    let est0 = run
+        .kalman
+        .iter()
+        .find(|e| e.0 == start.0)
+        .expect("an estimate at the window's start")
+        .1;
+    let align = start.2.rotation * est0.rotation.inverse();
+    let target = run
+        .reference_rotation
+        .iter()
+        .find(|r| r.0 >= start.0)
+        .map(|r| align * UnitQuaternion::from_scaled_axis(r.1))
+        .expect("the gripper orientation task");
+    if std::env::var("TRACE").is_ok() {
+        for t in inside
+            .iter()
+            .step_by(std::env::var("EVERY").map_or(50, |v| v.parse().unwrap()))
+        {
+            let d = target.inverse() * t.4;
+            let w = d.scaled_axis();
+            println!(
+                "grip {:.2} dev {:.2}° axis(body) {:+.3} {:+.3} {:+.3} trunk {:.2}°",
+                t.1 as f64 * 1e-6,
+                d.angle().to_degrees(),
+                w.x,
+                w.y,
+                w.z,
+                start.2.rotation.angle_to(&t.2.rotation).to_degrees()
+            );
+        }
+    }
     let max_gripper_deviation_deg = inside
         .iter()
-        .map(|t| t.4.angle_to(&start.4).to_degrees())
+        .map(|t| t.4.angle_to(&target).to_degrees())
         .fold(0.0, f64::max);
     LocoMeasured {
         entered,
@@ -454,7 +492,7 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     let scenario = scenario_for(text, left);
     let arm = usize::from(left);
     // The trot at 0.2 m/s from 7.5 s: evaluated from 1 s after the command to its end.
-    let window = (8.5, 33.5);
+    let window = (8.5, 34.5);
     let mut f = Figures::new(
         name,
         &[
@@ -471,11 +509,16 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     );
     for seed in seeds_or(20) {
         let o = f.run(seed, |sim, log| {
-            let mut run = ClosedLoop::new(URL, &scenario, 39.0, log);
-            run.sim = sim;
+            let mut run = ClosedLoop::new(URL, &scenario, 40.0, log);
+            run.sim = if std::env::var("IDEAL").is_ok() {
+                locoman_sim::SimConfig::ideal()
+            } else {
+                sim
+            };
             run
         });
-        let run = read(&o.log, "", "", Effector::Gripper(arm));
+        let task = ["FR_gripper_orientation", "FL_gripper_orientation"][arm];
+        let run = read(&o.log, "", task, Effector::Gripper(arm));
         let m = measure_loco(&run, window);
         let r = o.report(0.28);
         let l = r

@@ -22,7 +22,7 @@ use locoman_types::locoman::joint_command_t;
 use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{Rotation3, Vector3};
 
-use super::manipulation::{smooth, ManipulationConfig, StepGuard, ROLLED_BACK};
+use super::manipulation::{smooth, ManipulationConfig};
 use super::{
     Drive, Locomotion, Mode, ModeHooks, Request, Stance, Step, TaskStack, TickContext, Traits,
 };
@@ -56,9 +56,6 @@ pub struct LocoManipulation {
     pub R_target: Rotation3<f64>,
     pub loco: Option<Locomotion>,
     progress: f64,
-    /// The arm's last good command (see [`StepGuard`]) and whether the last was rolled back.
-    guard: StepGuard,
-    rolled_back: bool,
 }
 
 impl LocoManipulation {
@@ -91,8 +88,6 @@ impl LocoManipulation {
             R_target,
             loco: None,
             progress: 0.0,
-            guard: StepGuard::new(),
-            rolled_back: false,
         }
     }
 
@@ -265,22 +260,18 @@ impl ModeHooks for LocoManipulation {
             }
         };
         tasks.stowed_arm(arm.other());
-        let mut step = step;
-        if std::mem::take(&mut self.rolled_back) {
-            step.note = Some(ROLLED_BACK);
-        }
         step
     }
 
     /// Stance once the arm is stowed.
     fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
+        // The arm's servos take their goals late (bus period and latency) while the calf
+        // they ride on swings: lead the goal by its rate.
+        let lead = ctx.cfg.manipulation.arm_lead_time;
         let a = self.side.arm().first_joint();
-        if self.stage != LocoStage::Trot {
-            self.guard.reset();
+        for j in a..a + 3 {
+            cmd.q_des[j] += cmd.qd_des[j] * lead;
         }
-        self.rolled_back =
-            self.guard
-                .check(cmd, &[a, a + 1, a + 2], ctx.cfg.manipulation.max_joint_step);
         (self.stage == LocoStage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }
 }

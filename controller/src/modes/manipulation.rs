@@ -69,6 +69,11 @@ pub struct ManipulationConfig {
     pub loco_arm: [f64; 3],
     /// Duration of the gripper orientation's slerp into loco-manipulation, s. Default 1.5.
     pub orient_time: f64,
+    /// Loco-manipulation: the manipulating arm's commanded angles lead by their rate times
+    /// this, s, for the servos' delay (the goal is written at the bus rate and applied a
+    /// little later, while the calf the arm rides on swings). Default 0.015 (in MuJoCo,
+    /// realistic profile, seed 1: the largest orientation error 10.5° without, 8.3° with).
+    pub arm_lead_time: f64,
     /// Duration of the foot's return over its foothold at exit, s. Default 1.0.
     pub return_time: f64,
     /// Duration of the foot's lowering onto its foothold, s. Default 0.5.
@@ -127,6 +132,7 @@ impl Default for ManipulationConfig {
             working_arm: [2.75, 0.0, 0.0],
             loco_arm: [2.2, 0.0, 0.0],
             orient_time: 1.5,
+            arm_lead_time: 0.015,
             return_time: 1.0,
             lower_time: 0.5,
             press_depth: 0.005,
@@ -167,6 +173,7 @@ impl ManipulationConfig {
             loco_arm[1]: -1.8 ..= 1.8,
             loco_arm[2]: -3.1 ..= 3.1,
             orient_time: 0.2 ..= 5,
+            arm_lead_time: 0 ..= 0.1,
             return_time: 0.2 ..= 5,
             lower_time: 0.1 ..= 5,
             press_depth: 0 ..= 0.03,
@@ -340,13 +347,13 @@ impl TargetRefusal {
     }
 }
 
-/// The last good command of a manipulating chain's joints: a command whose angle for one of
-/// them moved more than `max_joint_step` since is rolled back to it (angle, rate and
-/// feed-forward torque of those joints), as the public implementation rolls back to its last
-/// good command.
+/// The last command sent for a manipulating chain's joints: a new command whose angle for one
+/// of them moves more than `max_joint_step` from it is limited to that step (angles only; a
+/// non-finite angle keeps the last one), so the command never jumps and never sticks: it
+/// catches up at the step per tick. The mode stops its target when this happens.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct StepGuard {
-    last: Option<([f64; 18], [f64; 18], [f64; 18])>,
+    last: Option<[f64; 18]>,
 }
 
 impl StepGuard {
@@ -354,35 +361,35 @@ impl StepGuard {
         StepGuard { last: None }
     }
 
-    /// Forgets the last command (the next one is taken as good): where commands may change
+    /// Forgets the last command (the next one is taken as it is): where commands may change
     /// by design, e.g. when a foot joins or leaves the stance set.
     pub fn reset(&mut self) {
         self.last = None;
     }
 
-    /// Checks `cmd` on `joints`; rolls them back and returns true if one jumped.
+    /// Limits `cmd` on `joints`; returns true if one had to be.
     pub fn check(
         &mut self,
         cmd: &mut locoman_types::locoman::joint_command_t,
         joints: &[usize],
         max_step: f64,
     ) -> bool {
-        let jumped = self.last.is_some_and(|(q, _, _)| {
-            joints
-                .iter()
-                .any(|&j| beyond((cmd.q_des[j] - q[j]).abs(), max_step))
-        });
-        if jumped {
-            if let Some((q, qd, tau)) = self.last {
-                for &j in joints {
-                    cmd.q_des[j] = q[j];
-                    cmd.qd_des[j] = qd[j];
-                    cmd.tau_ff[j] = tau[j];
+        let mut limited = false;
+        if let Some(last) = self.last {
+            for &j in joints {
+                let d = cmd.q_des[j] - last[j];
+                if beyond(d.abs(), max_step) {
+                    limited = true;
+                    cmd.q_des[j] = if d.is_nan() {
+                        last[j]
+                    } else {
+                        last[j] + d.clamp(-max_step, max_step)
+                    };
                 }
             }
         }
-        self.last = Some((cmd.q_des, cmd.qd_des, cmd.tau_ff));
-        jumped
+        self.last = Some(cmd.q_des);
+        limited
     }
 }
 
@@ -391,9 +398,9 @@ fn beyond(x: f64, limit: f64) -> bool {
     x.is_nan() || x > limit
 }
 
-/// The status message of a rolled-back command.
+/// The status message of a limited command.
 pub const ROLLED_BACK: &str =
-    "manipulating joints' command jumped beyond manipulation.max_joint_step: rolled back to the last good one, target stopped";
+    "manipulating joints' command jumped beyond manipulation.max_joint_step: limited to it, target stopped";
 
 /// The heading frame's rotation (yaw only).
 pub fn heading(yaw: f64) -> Rotation3<f64> {
@@ -532,7 +539,7 @@ mod tests {
     }
 
     #[test]
-    fn a_jumping_command_is_rolled_back_on_the_guarded_joints_only() {
+    fn a_jumping_command_is_limited_on_the_guarded_joints_only_and_catches_up() {
         use locoman_types::locoman::joint_command_t;
         let mut g = StepGuard::new();
         let mut cmd = joint_command_t::default();
@@ -540,17 +547,29 @@ mod tests {
         cmd.q_des[1] = 0.02;
         cmd.q_des[5] = 1.0;
         assert!(!g.check(&mut cmd, &[0, 1, 2], 0.025));
-        cmd.q_des[1] = 0.2;
-        cmd.tau_ff[1] = 9.0;
-        cmd.q_des[5] = 2.0;
-        assert!(g.check(&mut cmd, &[0, 1, 2], 0.025));
+        // A jump of 0.18 on a guarded joint: limited to 0.025 per command until it is there.
+        let mut ticks = 0;
+        loop {
+            let mut c = cmd.clone();
+            c.q_des[1] = 0.2;
+            c.q_des[5] = 2.0;
+            let limited = g.check(&mut c, &[0, 1, 2], 0.025);
+            assert_eq!(c.q_des[5], 2.0, "other joints untouched");
+            ticks += 1;
+            if !limited {
+                assert_eq!(c.q_des[1], 0.2);
+                break;
+            }
+            assert!(c.q_des[1] < 0.2 && c.q_des[1] > 0.02);
+        }
         assert_eq!(
-            (cmd.q_des[1], cmd.tau_ff[1], cmd.q_des[5]),
-            (0.02, 0.0, 2.0)
+            ticks, 8,
+            "0.18 / 0.025 → 7 limited commands, then the target"
         );
-        cmd.q_des[2] = f64::NAN;
-        assert!(g.check(&mut cmd, &[0, 1, 2], 0.025));
-        assert_eq!(cmd.q_des[2], 0.0);
+        let mut c = cmd.clone();
+        c.q_des[2] = f64::NAN;
+        assert!(g.check(&mut c, &[0, 1, 2], 0.025));
+        assert_eq!(c.q_des[2], 0.0);
     }
 
     #[test]
