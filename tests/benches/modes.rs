@@ -5,7 +5,8 @@
 //!   cargo bench -p locoman-tests --bench modes
 //!
 //! The tour: stand up, stance, single-foot manipulation (right foot moved), stance,
-//! single-gripper manipulation (right gripper moved and turned), stance, trot. Goal as for the
+//! single-gripper manipulation (right gripper moved and turned), stance, loco-manipulation,
+//! stance, trot. Goal as for the
 //! WBIC tick: median ≤ 100 µs and p99 ≤ 200 µs in every mode on the 2-core CI machine.
 //! Results: `target/bench/modes.json` (`modes-quick.json` for the smoke run under `cargo
 //! test`, a shorter tour).
@@ -44,10 +45,20 @@ at = 18.5
 mode = "stance"
 [[step]]
 at = 24.5
+mode = "loco_manipulation"
+[[step]]
+at = 28.5
+velocity = [0.2, 0, 0]
+[[step]]
+at = 31.5
+velocity = [0, 0, 0]
+mode = "stance"
+[[step]]
+at = 37.5
 mode = "locomotion"
 velocity = [0.2, 0, 0]
 [[step]]
-at = 28.0
+at = 40.5
 "#;
 
 fn main() {
@@ -57,7 +68,7 @@ fn main() {
     std::fs::create_dir_all(&out_dir).unwrap();
     let log = out_dir.join("modes-bench.lcmlog");
     // The smoke run stops after the single-foot manipulation.
-    let duration = if quick { 8.0 } else { 28.0 };
+    let duration = if quick { 8.0 } else { 40.5 };
     ClosedLoop::new("udpm://239.255.76.67:7667?ttl=0", TOUR, duration, &log).run_in_process();
     let mut by_mode: BTreeMap<i8, Vec<f64>> = BTreeMap::new();
     let mut r = Reader::open(&log).unwrap();

@@ -1,7 +1,8 @@
-//! A controller tick allocates nothing after warm-up, through self-righting, stand-up, stance
-//! and trotting: the robot states and operator commands of a closed-loop MuJoCo run (the robot
-//! starting on its back) are replayed into a fresh controller, counting this thread's
-//! allocations around every tick.
+//! A controller tick allocates nothing after warm-up, through self-righting, stand-up, stance,
+//! trotting and the manipulation modes (single foot and single gripper with end-effector
+//! increments and their reach checks, loco-manipulation): the robot states and operator
+//! commands of a closed-loop MuJoCo run (the robot starting on its back) are replayed into a
+//! fresh controller, counting this thread's allocations around every tick.
 
 use lcm::log::Reader;
 use locoman_controller::modes::Mode;
@@ -21,15 +22,26 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
     let log = dir.join("controller-no-alloc.lcmlog");
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
                     [[step]]\nat = 7\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
-                    [[step]]\nat = 11\nmode = \"stance\"\n[[step]]\nat = 13\n";
-    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 13.0, &log);
+                    [[step]]\nat = 11\nmode = \"stance\"\nvelocity = [0, 0, 0]\n\
+                    [[step]]\nat = 14\nmode = \"single_foot_manipulation\"\n\
+                    [[step]]\nat = 16.5\nee_delta = { right = [0.05, 0, 0.05, 0, 0, 0] }\n\
+                    [[step]]\nat = 17.5\nee_delta = { right = [0, 0.5, 0, 0, 0, 0] }\n\
+                    [[step]]\nat = 18\nmode = \"stance\"\n\
+                    [[step]]\nat = 22\nmode = \"single_gripper_manipulation\"\nside = \"left\"\n\
+                    [[step]]\nat = 26.5\nee_delta = { left = [0.03, 0, 0.03, 0, 0.3, 0] }\ngripper = [0, 1]\n\
+                    [[step]]\nat = 27.5\nmode = \"stance\"\n\
+                    [[step]]\nat = 34\nmode = \"loco_manipulation\"\n\
+                    [[step]]\nat = 38\nvelocity = [0.2, 0, 0]\n\
+                    [[step]]\nat = 40\nvelocity = [0, 0, 0]\nmode = \"stance\"\n\
+                    [[step]]\nat = 45\n";
+    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 45.0, &log);
     run.sim.initial_pose = locoman_sim::InitialPose::OnBack;
-    run.run();
+    run.run_in_process();
 
     let mut controller = Controller::new(&Description::locoman(), sim_controller_config()).unwrap();
     let mut reader = Reader::open(&log).unwrap();
     let (mut ticks, mut counted, mut allocations) = (0u64, 0u64, 0usize);
-    let mut seen = [false; 4];
+    let mut seen = [false; 7];
     let mut righted_after_warm_up = 0u64;
     while let Some(ev) = reader.read_event().unwrap() {
         if ev.channel == channels::USER {
@@ -62,6 +74,9 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
                 controller_status_t::FSM_STANCE,
                 controller_status_t::FSM_LOCOMOTION,
                 controller_status_t::FSM_DAMPING,
+                controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
+                controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION,
+                controller_status_t::FSM_LOCO_MANIPULATION,
             ]
             .iter()
             .enumerate()
@@ -81,6 +96,10 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
     assert!(
         seen[0] && seen[1] && seen[2],
         "replay went through stand-up, stance, locomotion: {seen:?}"
+    );
+    assert!(
+        seen[4] && seen[5] && seen[6],
+        "replay went through the manipulation modes: {seen:?}"
     );
     assert!(!seen[3], "the replay tripped a safety check");
     assert!(counted > 3000);

@@ -3,12 +3,12 @@
 //! `locoman_tests::sweep` (`LOCOMAN_SEEDS`; 20 here by default), closed loop and lockstep, in
 //! process. Each variant runs its scenario from `controller/scenarios/`: stand, enter the mode,
 //! step the end effector's target 10 cm along each axis (and 30° about each axis for a
-//! gripper), each step held 2.5 s and taken back, then back to stance.
+//! gripper), each step held 1.5 s and taken back, then back to stance.
 //!
 //! Figures against the simulator's truth: the mode's world frame (the estimator's) is tied to
 //! the simulator's at the instant the kinematic estimator restarts (their poses then), and
 //! every estimate and target is carried into the simulator's frame by that one transform.
-//! - tracking: at the end of each 2.5 s hold, the end effector's true position (and
+//! - tracking: at the end of each 1.5 s hold, the end effector's true position (and
 //!   orientation) against the target the operator set;
 //! - torso drift: the trunk's true position through the manipulation against where it was
 //!   when the manipulation began;
@@ -32,7 +32,7 @@ const URL: &str = "udpm://239.255.76.67:7667?ttl=0";
 /// How long before the next step a hold's steady state is read, s.
 const SETTLED_BEFORE: f64 = 0.1;
 /// How long each step of the scenarios is held, s.
-const HOLD: f64 = 2.5;
+const HOLD: f64 = 1.5;
 
 fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
@@ -367,7 +367,7 @@ fn single_foot_right_over_20_seeds() {
         "single-foot-right",
         include_str!("../../controller/scenarios/single-foot.toml"),
         false,
-        25.0,
+        17.5,
         Effector::Foot(0),
     );
 }
@@ -378,7 +378,7 @@ fn single_foot_left_over_20_seeds() {
         "single-foot-left",
         include_str!("../../controller/scenarios/single-foot.toml"),
         true,
-        25.0,
+        17.5,
         Effector::Foot(1),
     );
 }
@@ -389,7 +389,7 @@ fn single_gripper_right_over_20_seeds() {
         "single-gripper-right",
         include_str!("../../controller/scenarios/single-gripper.toml"),
         false,
-        45.0,
+        30.5,
         Effector::Gripper(0),
     );
 }
@@ -400,7 +400,7 @@ fn single_gripper_left_over_20_seeds() {
         "single-gripper-left",
         include_str!("../../controller/scenarios/single-gripper.toml"),
         true,
-        45.0,
+        30.5,
         Effector::Gripper(1),
     );
 }
