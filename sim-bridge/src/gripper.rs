@@ -124,6 +124,12 @@ impl IdealGripper {
     /// Advances `r` by `dt` toward `target` and returns the motor torque for a finger at `q`
     /// moving at `qd`.
     pub fn torque(&self, r: &mut Reference, target: f64, q: f64, qd: f64, dt: f64) -> f64 {
+        // A reference at rest on the far side of the finger from the target (left there by a
+        // squeeze the other way) starts again from the finger.
+        let toward = target - q;
+        if toward * (r.q - q) < 0.0 && toward * r.v <= 0.0 {
+            *r = Reference::at(q);
+        }
         let a = self.acceleration;
         let d = target - r.q;
         // The fastest rate from which braking at `a` still stops on the target.
@@ -331,4 +337,70 @@ pub fn actuators(config: &SimConfig) -> String {
 pub fn torque_limit(config: &SimConfig) -> f64 {
     let s = crate::actuators::Servo::gripper(&config.actuators.servo);
     s.torque_limit.min(s.stall_torque)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A finger of the gripper's inertia, integrated semi-implicitly, optionally held at
+    /// `stop` (an object it cannot pass).
+    fn run(
+        g: &IdealGripper,
+        r: &mut Reference,
+        (q, qd): &mut (f64, f64),
+        target: f64,
+        ticks: usize,
+        stop: Option<f64>,
+    ) -> (f64, f64) {
+        let dt = 0.0005;
+        let (mut peak, mut tau) = (*q, 0.0);
+        for _ in 0..ticks {
+            tau = g.torque(r, target, *q, *qd, dt);
+            *qd += tau / g.inertia * dt;
+            *q += *qd * dt;
+            if let Some(s) = stop {
+                if *q < s {
+                    (*q, *qd) = (s, 0.0);
+                }
+            }
+            peak = peak.max(*q);
+        }
+        (peak, tau)
+    }
+
+    #[test]
+    fn the_ideal_gripper_reaches_its_target_at_its_speed_and_squeezes_without_winding_up() {
+        let config = SimConfig::ideal();
+        let g = IdealGripper::new(&config);
+        assert!(
+            (g.acceleration - 0.5 * 1.0 / 0.00151).abs() < 1.0,
+            "{}",
+            g.acceleration
+        );
+        let mut r = Reference::at(0.0);
+        let mut finger = (0.0, 0.0);
+        // Free: 10 rad/s once accelerated, on the target without overshoot.
+        run(&g, &mut r, &mut finger, 1.0, 100, None);
+        let before = finger.0;
+        run(&g, &mut r, &mut finger, 1.0, 20, None);
+        assert!(
+            ((finger.0 - before) / 0.01 - 10.0).abs() < 0.1,
+            "{finger:?}"
+        );
+        // (The position loop's lag when the braking ends: measured 2.0 mrad.)
+        let (peak, _) = run(&g, &mut r, &mut finger, 1.0, 400, None);
+        assert!(
+            peak < 1.0 + 3e-3 && (finger.0 - 1.0).abs() < 1e-6,
+            "{peak} {finger:?}"
+        );
+        // Closing on an object at 0.35: held there, squeezed with the torque limit, the
+        // reference just that torque's worth ahead.
+        let (_, tau) = run(&g, &mut r, &mut finger, 0.0, 400, Some(0.35));
+        assert!((tau + g.torque_limit).abs() < 1e-9, "{tau}");
+        assert!((r.q - (0.35 - g.torque_limit / g.kp)).abs() < 1e-9, "{r:?}");
+        // Told to open, it pulls away at once.
+        let tau = g.torque(&mut r, 1.0, 0.35, 0.0, 0.0005);
+        assert!(tau > 0.0, "{tau}");
+    }
 }
