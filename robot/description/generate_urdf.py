@@ -153,6 +153,8 @@ LINK2_COM = (0.0, 0.0, 0.03)
 # [xc330][estimated] link 3: wrist servo + gripper servo + fingers and their bracket (15 g),
 # CoM 0.02 m beyond joint 3 (between the wrist and the fingertips); inertia of a solid
 # 26 x 20 x 52 mm box, the two servos one after the other along the arm (estimated arrangement).
+# The simulation (sim-bridge/src/gripper.rs) moves 5 g of it to the gripper's finger on its own
+# hinge, taking its mass, CoM and inertia out of this link, so the total stays.
 LINK3_MASS = 2 * SERVO_MASS + 0.015
 LINK3_COM = (0.0, 0.0, 0.02)
 LINK3_BOX = (0.026, 0.020, 0.052)
