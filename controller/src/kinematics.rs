@@ -27,6 +27,8 @@ pub struct LegKinematics {
     pub foot_velocity: [Vector3<f64>; 4],
     /// Angular velocity of each foot (its calf) relative to the trunk, trunk frame, rad/s.
     pub foot_angular_velocity: [Vector3<f64>; 4],
+    /// Orientation of each foot frame (its calf) relative to the trunk.
+    pub foot_rotation: [nalgebra::Matrix3<f64>; 4],
 }
 
 impl LegKinematics {
@@ -57,6 +59,7 @@ impl LegKinematics {
             foot_position: [Vector3::zeros(); 4],
             foot_velocity: [Vector3::zeros(); 4],
             foot_angular_velocity: [Vector3::zeros(); 4],
+            foot_rotation: [nalgebra::Matrix3::identity(); 4],
         })
     }
 
@@ -89,7 +92,9 @@ impl LegKinematics {
         self.q[7..].copy_from_slice(q);
         forward_kinematics(&self.model, &mut self.data, &self.q);
         for k in 0..4 {
-            self.foot_position[k] = frame_pose(&self.model, &self.data, self.feet[k]).1;
+            let (R, p) = frame_pose(&self.model, &self.data, self.feet[k]);
+            self.foot_position[k] = p;
+            self.foot_rotation[k] = R;
             frame_jacobian(&self.model, &self.data, self.feet[k], &mut self.J);
             let (mut v, mut w) = (Vector3::zeros(), Vector3::zeros());
             for (j, &rate) in qd.iter().enumerate() {

@@ -80,8 +80,10 @@ pub struct Controller {
     out: Outputs,
     posture: Posture,
     reach: Reach,
-    /// Per foot, how far its contact point has rolled since touch-down (world, m).
+    /// Per foot, how far its contact point has rolled since touch-down (world, m), and its
+    /// calf's world orientation at touch-down.
     roll: [Vector3<f64>; 4],
+    touch_down: [Option<UnitQuaternion<f64>>; 4],
 }
 
 /// The trunk orientation the IMU reports (body to world).
@@ -168,6 +170,7 @@ impl Controller {
                 statics: StaticStance::new(desc)?,
             },
             roll: [Vector3::zeros(); 4],
+            touch_down: [None; 4],
             reach: Reach::new(desc)?,
             cfg,
         })
@@ -323,19 +326,27 @@ impl Controller {
         let (p, v) = self
             .legs
             .contact_points(&input.imu_quat, self.cfg.estimation.foot_radius);
-        // A foot sphere rolling over the ground carries its contact point along at
-        // ω_calf × r·ẑ (world): about r·Δθ ≈ 6 mm per trot stance, 4 % of the distance
-        // walked. Accumulating that since touch-down and taking it back out gives the
-        // estimator a point that stays where the foot first touched.
+        // A foot sphere rolling over the ground carries its contact point along by
+        // Δθ × r·ẑ (world), Δθ the calf's world rotation since touch-down: about r·Δθ ≈ 6 mm
+        // per trot stance, 4 % of the distance walked. Taking it back out gives the estimator
+        // a point that stays where the foot first touched. The rotation is the difference of
+        // the calf's orientations (IMU × kinematics), not an integral of the gyro: its bias
+        // (up to 0.5°/s) would walk a foot that stands for long (a manipulation mode's) by
+        // 0.2 mm/s; the IMU's tilt does not drift, and yaw does not roll a sphere.
         let r_wb = input.imu_quat;
         for (k, &w) in contact.iter().enumerate() {
             if w >= 0.5 {
-                let w_world = r_wb * (input.gyro + self.legs.foot_angular_velocity[k]);
-                self.roll[k] +=
-                    w_world.cross(&Vector3::new(0.0, 0.0, self.cfg.estimation.foot_radius)) * dt;
+                let calf = r_wb
+                    * UnitQuaternion::from_rotation_matrix(
+                        &nalgebra::Rotation3::from_matrix_unchecked(self.legs.foot_rotation[k]),
+                    );
+                let start = *self.touch_down[k].get_or_insert(calf);
+                let turn = (calf * start.inverse()).scaled_axis();
+                self.roll[k] = turn.cross(&Vector3::new(0.0, 0.0, self.cfg.estimation.foot_radius));
                 self.roll[k].z = 0.0;
             } else {
                 self.roll[k] = Vector3::zeros();
+                self.touch_down[k] = None;
             }
         }
         input.foot_position =
