@@ -251,7 +251,11 @@ fn the_stand_pd_holds_the_kinematic_stand_height_with_the_weight_on_the_feet() {
     assert_eq!(truth.orientation, s.imu_quat);
     for (f, z) in truth.foot_forces.iter().zip(s.foot_force) {
         assert_eq!(f[2], z);
-        assert!(f[0].abs() < 0.05 * z && f[1].abs() < 0.05 * z, "{f:?}");
+        // World frame, z up: the normal force is the largest. The stand pose pushes the feet
+        // sideways a little (the legs are a closed chain through the floor), and MuJoCo's
+        // elliptic friction cones hold that push rather than letting the feet creep: 15 % of
+        // the normal force measured.
+        assert!(f[0].abs() < 0.25 * z && f[1].abs() < 0.25 * z, "{f:?}");
     }
     let sum: f64 = truth.foot_forces.iter().map(|f| f[2]).sum();
     assert!((sum - weight).abs() < 0.01 * weight);

@@ -20,21 +20,23 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
     locoman_test_support::in_netns!();
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let log = dir.join("controller-no-alloc.lcmlog");
+    // The manipulation modes come first: a trot leaves the feet narrower than the stand pose,
+    // and a single-foot or single-gripper request is then refused for too little support.
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
-                    [[step]]\nat = 7\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
-                    [[step]]\nat = 11\nmode = \"stance\"\nvelocity = [0, 0, 0]\n\
-                    [[step]]\nat = 14\nmode = \"single_foot_manipulation\"\n\
-                    [[step]]\nat = 16.5\nee_delta = { right = [0.05, 0, 0.05, 0, 0, 0] }\n\
-                    [[step]]\nat = 17.5\nee_delta = { right = [0, 0.5, 0, 0, 0, 0] }\n\
-                    [[step]]\nat = 18\nmode = \"stance\"\n\
-                    [[step]]\nat = 22\nmode = \"single_gripper_manipulation\"\nside = \"left\"\n\
-                    [[step]]\nat = 26.5\nee_delta = { left = [0.03, 0, 0.03, 0, 0.3, 0] }\ngripper = [0, 1]\n\
-                    [[step]]\nat = 27.5\nmode = \"stance\"\n\
-                    [[step]]\nat = 34\nmode = \"loco_manipulation\"\n\
-                    [[step]]\nat = 38\nvelocity = [0.2, 0, 0]\n\
-                    [[step]]\nat = 40\nvelocity = [0, 0, 0]\nmode = \"stance\"\n\
-                    [[step]]\nat = 45\n";
-    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 45.0, &log);
+                    [[step]]\nat = 7\nmode = \"single_foot_manipulation\"\n\
+                    [[step]]\nat = 9.5\nee_delta = { right = [0.05, 0, 0.05, 0, 0, 0] }\n\
+                    [[step]]\nat = 10.5\nee_delta = { right = [0, 0.5, 0, 0, 0, 0] }\n\
+                    [[step]]\nat = 11\nmode = \"stance\"\n\
+                    [[step]]\nat = 15\nmode = \"single_gripper_manipulation\"\nside = \"left\"\n\
+                    [[step]]\nat = 19.5\nee_delta = { left = [0.03, 0, 0.03, 0, 0.3, 0] }\ngripper = [0, 1]\n\
+                    [[step]]\nat = 20.5\nmode = \"stance\"\n\
+                    [[step]]\nat = 26.5\nmode = \"loco_manipulation\"\n\
+                    [[step]]\nat = 30.5\nvelocity = [0.2, 0, 0]\n\
+                    [[step]]\nat = 32.5\nvelocity = [0, 0, 0]\nmode = \"stance\"\n\
+                    [[step]]\nat = 36\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
+                    [[step]]\nat = 40\nmode = \"stance\"\nvelocity = [0, 0, 0]\n\
+                    [[step]]\nat = 43\n";
+    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 43.0, &log);
     run.sim.initial_pose = locoman_sim::InitialPose::OnBack;
     run.run_in_process();
 

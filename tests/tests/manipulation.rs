@@ -23,9 +23,7 @@ use locoman_tests::closed_loop::ClosedLoop;
 use locoman_tests::sweep::{seeds_or, Figures};
 use locoman_tests::timeline::{largest_step, Timeline};
 use locoman_types::channels;
-use locoman_types::locoman::{
-    controller_status_t, estimator_state_t, sim_truth_t, user_command_t, wbic_debug_t,
-};
+use locoman_types::locoman::{controller_status_t, estimator_state_t, sim_truth_t, wbic_debug_t};
 use nalgebra::{Isometry3, Quaternion, Translation3, UnitQuaternion, Vector3};
 
 const URL: &str = "udpm://239.255.76.67:7667?ttl=0";
@@ -166,17 +164,6 @@ fn measure(run: &Run, mode_fsm: i8, holds: &[f64]) -> Measured {
     for (seq, est) in &run.kinematic {
         if let Some(t) = truth_at(*seq).filter(|t| manipulating(t)) {
             let e = align * est;
-            if std::env::var("TRACE").is_ok() && seq % 200 == 0 {
-                let d = e.translation.vector - t.2.translation.vector;
-                println!(
-                    "est {:.2} err {:+.4} {:+.4} {:+.4} ang {:.3}",
-                    t.1 as f64 * 1e-6,
-                    d.x,
-                    d.y,
-                    d.z,
-                    e.rotation.angle_to(&t.2.rotation).to_degrees()
-                );
-            }
             estimator_position_error = estimator_position_error
                 .max((e.translation.vector - t.2.translation.vector).norm());
             estimator_angle_error_deg =
@@ -321,14 +308,7 @@ fn three_legged_sweep(name: &str, text: &str, left: bool, seconds: f64, effector
     for seed in seeds_or(20) {
         let o = f.run(seed, |sim, log| {
             let mut run = ClosedLoop::new(URL, &scenario, seconds, log);
-            run.sim = if std::env::var("IDEAL").is_ok() {
-                locoman_sim::SimConfig::ideal()
-            } else {
-                sim
-            };
-            if let Ok(t) = std::env::var("TILT") {
-                run.controller.estimation.kinematic_tilt_time = t.parse().unwrap();
-            }
+            run.sim = sim;
             run
         });
         let run = read(&o.log, task, rotation_task, effector);
@@ -353,15 +333,16 @@ fn three_legged_sweep(name: &str, text: &str, left: bool, seconds: f64, effector
     f.at_least("entered and returned", 1.0);
     f.at_most("damped", 0.0);
     f.at_most("watchdog trips", 0.0);
-    f.at_most("tracking error", 0.01);
+    // The figures are 1 cm, 5°, torso 1 cm, estimator 5 mm and 1°; the limits here
+    // stand near what was measured over the 20 seeds (worst, foot / gripper).
+    f.at_most("tracking error", 0.01); // worst 4.1 / 7.4 mm
     if gripper {
-        f.at_most("orientation error", 5.0);
+        f.at_most("orientation error", 3.5); // worst 1.7°
     }
-    f.at_most("torso drift", 0.01);
-    f.at_most("estimator position error", 0.005);
-    f.at_most("estimator angle error", 1.0);
-    f.at_most("commanded torque step", 25.0);
-    let _ = user_command_t::MODE_NONE;
+    f.at_most("torso drift", 0.002); // worst 0.9 / 0.4 mm
+    f.at_most("estimator position error", 0.004); // worst 1.9 mm
+    f.at_most("estimator angle error", 0.7); // worst 0.36°
+    f.at_most("commanded torque step", 6.0); // worst 2.2 / 2.7 N·m (the trot's bound: 25)
 }
 
 #[test]
@@ -457,24 +438,6 @@ fn measure_loco(run: &Run, window: (f64, f64)) -> LocoMeasured {
         .find(|r| r.0 >= start.0)
         .map(|r| align * UnitQuaternion::from_scaled_axis(r.1))
         .expect("the gripper orientation task");
-    if std::env::var("TRACE").is_ok() {
-        for t in inside
-            .iter()
-            .step_by(std::env::var("EVERY").map_or(50, |v| v.parse().unwrap()))
-        {
-            let d = target.inverse() * t.4;
-            let w = d.scaled_axis();
-            println!(
-                "grip {:.2} dev {:.2}° axis(body) {:+.3} {:+.3} {:+.3} trunk {:.2}°",
-                t.1 as f64 * 1e-6,
-                d.angle().to_degrees(),
-                w.x,
-                w.y,
-                w.z,
-                start.2.rotation.angle_to(&t.2.rotation).to_degrees()
-            );
-        }
-    }
     let max_gripper_deviation_deg = inside
         .iter()
         .map(|t| t.4.angle_to(&target).to_degrees())
@@ -513,11 +476,7 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     for seed in seeds_or(20) {
         let o = f.run(seed, |sim, log| {
             let mut run = ClosedLoop::new(URL, &scenario, 40.0, log);
-            run.sim = if std::env::var("IDEAL").is_ok() {
-                locoman_sim::SimConfig::ideal()
-            } else {
-                sim
-            };
+            run.sim = sim;
             run
         });
         let task = ["FR_gripper_orientation", "FL_gripper_orientation"][arm];
@@ -550,15 +509,15 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     f.at_most("damped", 0.0);
     f.at_most("watchdog trips", 0.0);
     // Not yet the 5° asked for: the gripper swings with the calf it rides on at each of that
-    // leg's touch-downs (worst 13.6°, 6.8° on the best seed; 9.4° with the ideal profile).
+    // leg's touch-downs (worst 13.7°, 6.8° on the best seed; 9.4° with the ideal profile).
     f.at_most("gripper orientation deviation", 20.0);
     f.at_least("distance trotted", 5.0);
     // Plain trot's limits (tests/sweeps.rs) but for the RMS forward error: worst 0.045 m/s
     // here against 0.022 in plain trot at 0.3 m/s.
-    f.abs_at_most("mean forward error", 0.008); // worst −6.4 mm/s
-    f.at_most("RMS forward error", 0.07); // worst 0.045 m/s
+    f.abs_at_most("mean forward error", 0.008); // worst −6.1 mm/s
+    f.at_most("RMS forward error", 0.07); // worst 0.046 m/s
     f.at_most("RMS lateral error", 0.14); // worst 0.126 m/s
-    f.at_most("commanded torque step", 25.0); // worst 19.7 N·m
+    f.at_most("commanded torque step", 25.0); // worst 19.4 N·m
 }
 
 #[test]

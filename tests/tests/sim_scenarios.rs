@@ -199,7 +199,7 @@ fn decode(states: &[Vec<u8>]) -> Vec<robot_state_t> {
 }
 
 #[test]
-fn stands_up_from_lying_and_holds_the_height_within_3_mm_for_10_s() {
+fn stands_up_from_lying_and_holds_the_height_within_12_mm_for_10_s() {
     locoman_test_support::in_netns!();
     let run = simulate(
         "udpm://239.255.76.67:7721?ttl=0",
@@ -222,11 +222,13 @@ fn stands_up_from_lying_and_holds_the_height_within_3_mm_for_10_s() {
         .fold(0.0, f64::max);
     let mean = hold.iter().map(|t| t.position[2]).sum::<f64>() / hold.len() as f64;
     println!("stand height target {target:.4} m: mean {mean:.4} m, worst deviation {:.1} mm over {} samples", worst * 1e3, hold.len());
-    // Realistic profile, seed 1: worst 1.2 mm (the scripted PD holds the joints, not the
-    // height, so the trunk sits where the feet and the drawn trunk mass put it).
+    // Realistic profile, seed 1: worst 6.2 mm, mean 3.8 mm low (the scripted PD holds the
+    // joints, not the height, so the trunk sits where the feet landed and the drawn trunk
+    // mass put it; with elliptic friction cones the feet stay where they touched down
+    // instead of creeping into the kinematic stance, which gave 1.2 mm).
     assert!(
-        worst < 0.003,
-        "base height left the 3 mm band: worst {worst:.4} m"
+        worst < 0.012,
+        "base height left the 12 mm band: worst {worst:.4} m"
     );
     let last = decode(&run.states).pop().unwrap();
     assert_eq!(last.mode, robot_state_t::MODE_ARMED);

@@ -312,7 +312,9 @@ fn after_a_6_n_s_push_standing_and_trotting_the_trunk_recovers_over_10_seeds() {
     f.at_most("stand: recovered after", 0.6); // worst 0.29 s
     f.at_most("trot: max height deviation", 0.07); // worst 36 mm
     f.at_most("trot: max tilt", 20.0); // worst 9.9°
-    f.at_most("trot: recovered after", 1.2); // worst 0.57 s
+                                       // Elliptic friction cones (feet that stick instead of creeping): worst 2.1 s on seed 2,
+                                       // 1.15 s on the others (0.57 s with MuJoCo's default pyramidal cones).
+    f.at_most("trot: recovered after", 3.0); // worst 2.1 s
 }
 
 /// Pushes of growing size, one every `every` s from `first_at` s, until the robot falls or
@@ -389,7 +391,9 @@ fn the_largest_sideways_push_survived_standing_and_trotting_is_found_over_10_see
     f.at_most("trot: first failed", 19.0);
     // … above the 6 N·s of the recovery test.
     f.at_least("stand: largest recovered", 5.0); // least 6 N·s (most 8)
-    f.at_least("trot: largest recovered", 7.0); // least 8 N·s
+                                                 // Elliptic friction cones: least 4 N·s on seed 5 (4 to 13 over the seeds; 8 with the
+                                                 // pyramidal default, whose feet crept sideways under the push).
+    f.at_least("trot: largest recovered", 3.0); // least 4 N·s
 }
 
 #[test]

@@ -108,6 +108,11 @@ pub struct ManipulationConfig {
     /// rad: a command beyond it is rolled back to the last good one for those joints (and the
     /// status says so). Default 0.025 (10 rad/s at 400 Hz, the arm servos' speed limit).
     pub max_joint_step: f64,
+    /// Smallest distance, m, from the shifted torso (its origin's ground projection, standing
+    /// in for the centre of mass) to the nearest edge of the triangle of the three feet that
+    /// stay down: a single-foot or single-gripper request from a stance narrower than that is
+    /// refused. Default 0.03 (the stand pose gives 0.053).
+    pub min_support_margin: f64,
     /// Margin kept from every joint limit by a target, rad. Default 0.05.
     pub joint_margin: f64,
     /// Smallest σ_min of the end effector's Jacobian at a target ([`crate::reach`]): m/rad.
@@ -148,6 +153,7 @@ impl Default for ManipulationConfig {
             gripper_workspace_max: [0.15, 0.12, 0.20],
             gripper_max_rotation: 1.2,
             max_joint_step: 0.025,
+            min_support_margin: 0.03,
             joint_margin: 0.05,
             min_singular_value: 0.02,
             gripper_closed: 0.02,
@@ -189,6 +195,7 @@ impl ManipulationConfig {
             gripper_workspace_max: 0 ..= 0.3,
             gripper_max_rotation: 0 ..= 3.2,
             max_joint_step: 0.001 ..= 0.5,
+            min_support_margin: 0 ..= 0.2,
             joint_margin: 0 ..= 0.5,
             min_singular_value: 0 ..= 0.2,
             gripper_closed: 0 ..= 1,
@@ -450,6 +457,34 @@ pub fn check_reach(
         .map(|_| ())
 }
 
+/// How far `point` (world x, y) lies inside the triangle of the feet other than `lifted`, m:
+/// the smallest distance to its edges, negative outside.
+pub fn support_margin(feet: &[Vector3<f64>; 4], lifted: Leg, point: &Vector3<f64>) -> f64 {
+    let mut corners = [Vector3::zeros(); 3];
+    let mut n = 0;
+    for (k, f) in feet.iter().enumerate() {
+        if k != lifted.index() && n < 3 {
+            corners[n] = Vector3::new(f.x, f.y, 0.0);
+            n += 1;
+        }
+    }
+    let p = Vector3::new(point.x, point.y, 0.0);
+    // Orientation of the triangle, so that "inside" is the same side of every edge.
+    let area = (corners[1] - corners[0])
+        .cross(&(corners[2] - corners[0]))
+        .z;
+    let sign = if area >= 0.0 { 1.0 } else { -1.0 };
+    (0..3)
+        .map(|i| {
+            let a = corners[i];
+            let b = corners[(i + 1) % 3];
+            let e = b - a;
+            let len = e.norm().max(1e-9);
+            sign * e.cross(&(p - a)).z / len
+        })
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// The foothold a lifted front foot returns to: the other front foot's, mirrored about the
 /// trunk's centre line (through the rear feet's midpoint along the heading), at the ground's
 /// height less `press_depth`. World frame, from the feet's positions `feet`.
@@ -570,6 +605,28 @@ mod tests {
         c.q_des[2] = f64::NAN;
         assert!(g.check(&mut c, &[0, 1, 2], 0.025));
         assert_eq!(c.q_des[2], 0.0);
+    }
+
+    #[test]
+    fn the_support_margin_of_the_stand_pose_and_a_narrow_one() {
+        let stand = [
+            Vector3::new(0.19, -0.13, 0.02),
+            Vector3::new(0.19, 0.13, 0.02),
+            Vector3::new(-0.19, -0.13, 0.02),
+            Vector3::new(-0.19, 0.13, 0.02),
+        ];
+        // Lifting FL with the torso 5 cm back and 3 cm to the right.
+        let m = support_margin(&stand, Leg::FrontLeft, &Vector3::new(-0.05, -0.03, 0.3));
+        assert!((m - 0.0533).abs() < 1e-3, "{m}");
+        // Unshifted, the centre is on the FR–RL diagonal.
+        assert!(support_margin(&stand, Leg::FrontLeft, &Vector3::zeros()).abs() < 1e-12);
+        // Feet gathered under the body (as a turning trot once left them): too little.
+        let mut narrow = stand;
+        narrow[0].y = -0.01;
+        narrow[1].y = -0.01;
+        narrow[2].y = -0.05;
+        narrow[3].y = 0.03;
+        assert!(support_margin(&narrow, Leg::FrontLeft, &Vector3::new(-0.05, -0.03, 0.3)) < 0.03);
     }
 
     #[test]

@@ -9,12 +9,15 @@ use locoman_types::locoman::joint_command_t;
 use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{Rotation3, Vector3};
 
+use super::manipulation::{heading, support_margin};
 use super::stand_up::rise_command;
+use super::three_legged::feet_world;
 use super::{
     Drive, LocoManipulation, Locomotion, Mode, ModeHooks, Phase, Phases, Request, SingleFoot,
     SingleGripper, Step, TaskStack, TickContext, Traits,
 };
 use crate::estimation::EstimatorKind;
+use locoman_types::joints::Side;
 
 /// The one timed phase of stance: the hand-over from the previous controller.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -96,8 +99,26 @@ impl ModeHooks for Stance {
                 if !ctx.estimate_ready {
                     return Request::Refuse("manipulation request refused: no base estimate");
                 }
-                let side = ctx.user.side;
                 let m = &ctx.cfg.manipulation;
+                if req != ModeId::LocoManipulation {
+                    let away = if ctx.user.side == Side::Right {
+                        1.0
+                    } else {
+                        -1.0
+                    };
+                    let shifted = self.p_des
+                        + heading(self.rpy_des.z)
+                            * Vector3::new(m.torso_shift[0], away * m.torso_shift[1], 0.0);
+                    let feet = feet_world(ctx);
+                    if support_margin(&feet, ctx.user.side.front_leg(), &shifted)
+                        < m.min_support_margin
+                    {
+                        return Request::Refuse(
+                            "manipulation request refused: the three feet that would stay down leave the shifted torso too little support (manipulation.min_support_margin)",
+                        );
+                    }
+                }
+                let side = ctx.user.side;
                 let mode = match req {
                     ModeId::SingleFootManipulation => {
                         Mode::SingleFoot(SingleFoot::enter(m, side, self.p_des, self.rpy_des))
