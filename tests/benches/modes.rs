@@ -1,5 +1,5 @@
-//! Controller tick per mode: median and p99 of the controller tick (estimation + state machine
-//! + WBIC + filling the messages, `controller_status_t.tick_time_us`) in each mode a tour
+//! Controller tick per mode: median and p99 of the controller tick (estimation, state machine,
+//! WBIC and filling the messages, `controller_status_t.tick_time_us`) in each mode a tour
 //! visits, closed loop with MuJoCo in process, lockstep:
 //!
 //!   cargo bench -p locoman-tests --bench modes

@@ -14,6 +14,10 @@
 //! about twice as fast (no sockets, no thread wake-ups) and does not depend on the machine's
 //! load, so the seed sweeps use it; a test checks that it gives the same message streams as
 //! the run over LCM, byte for byte.
+//!
+//! [`ClosedLoop::run_in_process_with_operator`] adds an operator beside the scenarios: a
+//! callback that sees each state's simulator truth and the controller's last status, as a
+//! person watching the robot would, and may answer with a `user_command_t`.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -34,7 +38,9 @@ use locoman_robot::node::{self, CommandDrop, NodeConfig, Pacing, RunStats};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
 use locoman_sim::{MujocoBackend, SimConfig};
 use locoman_types::channels;
-use locoman_types::locoman::{estop_t, robot_state_t, sim_truth_t};
+use locoman_types::locoman::{
+    controller_status_t, estop_t, robot_state_t, sim_truth_t, user_command_t,
+};
 
 /// The controller configuration of simulated runs (`controller/config/sim.toml`).
 pub fn sim_controller_config() -> ControllerConfig {
@@ -335,6 +341,19 @@ impl ClosedLoop {
     /// state answered at once by the controller of the moment. `realtime` and `start_after`
     /// do not apply; a controller's pause is [`ControllerRun::pause_states`].
     pub fn run_in_process(&self) -> Outcome {
+        self.run_in_process_with_operator(|_, _| None)
+    }
+
+    /// [`ClosedLoop::run_in_process`] with an operator beside the scenario: every state, after
+    /// the scenario's commands due then, `operator(truth, status)` is asked, with the state's
+    /// simulator truth and the status of the controller's previous tick (a default status
+    /// before its first), and a command it returns is logged on `LOCOMAN_USER` and handed to
+    /// the controller, stamped with the state's `utime` (its `seq` is the operator's). It is
+    /// asked only while a controller runs. Deterministic like the rest of the run.
+    pub fn run_in_process_with_operator(
+        &self,
+        mut operator: impl FnMut(&sim_truth_t, &controller_status_t) -> Option<user_command_t>,
+    ) -> Outcome {
         assert!(!self.realtime, "an in-process run is lockstep");
         let start = std::time::Instant::now();
         let mut backend = MujocoBackend::new(self.sim.clone()).expect("MuJoCo backend");
@@ -355,6 +374,7 @@ impl ClosedLoop {
         let mut state = robot_state_t::default();
         let mut received = robot_state_t::default();
         let mut truth = sim_truth_t::default();
+        let mut status = controller_status_t::default();
         let mut arm = estop_t {
             action: estop_t::ACTION_ARM,
             source: "locoman-controller".into(),
@@ -401,6 +421,7 @@ impl ClosedLoop {
                     controller.set_operator_is_script(true);
                     let scenario = Scenario::from_toml_str(&run.scenario, "test scenario").unwrap();
                     current = Some((controller, scenario, LoopStats::default(), run.max_states));
+                    status = controller_status_t::default();
                     next_run += 1;
                 }
             }
@@ -411,6 +432,11 @@ impl ClosedLoop {
                     .expect("own state decodes");
                 let t = std::time::Instant::now();
                 while let Some(cmd) = scenario.due(received.utime) {
+                    write(&mut log, now, channels::USER, &cmd);
+                    controller.handle_user(&cmd);
+                }
+                if let Some(mut cmd) = operator(&truth, &status) {
+                    cmd.utime = received.utime;
                     write(&mut log, now, channels::USER, &cmd);
                     controller.handle_user(&cmd);
                 }
@@ -437,6 +463,7 @@ impl ClosedLoop {
                 if out.wbic_valid {
                     write(&mut log, now, channels::WBIC, &out.wbic);
                 }
+                status.clone_from(&out.status);
                 stats.answered += 1;
                 stats
                     .tick_us

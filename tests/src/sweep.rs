@@ -31,7 +31,7 @@ use std::path::{Path, PathBuf};
 
 use locoman_sim::SimConfig;
 use locoman_types::channels;
-use locoman_types::locoman::sim_truth_t;
+use locoman_types::locoman::{controller_status_t, sim_truth_t, user_command_t};
 use nalgebra::{Quaternion, UnitQuaternion};
 use serde_json::json;
 
@@ -100,8 +100,19 @@ impl Figures {
     /// Builds seed `seed`'s run with `make(sim, log)` (sim = the seed's realistic profile) and
     /// runs it in process.
     pub fn run(&self, seed: u64, make: impl FnOnce(SimConfig, &Path) -> ClosedLoop) -> Outcome {
+        self.run_with_operator(seed, make, |_, _| None)
+    }
+
+    /// [`Figures::run`] with an operator beside the scenario
+    /// ([`ClosedLoop::run_in_process_with_operator`]).
+    pub fn run_with_operator(
+        &self,
+        seed: u64,
+        make: impl FnOnce(SimConfig, &Path) -> ClosedLoop,
+        operator: impl FnMut(&sim_truth_t, &controller_status_t) -> Option<user_command_t>,
+    ) -> Outcome {
         let run = make(SimConfig::realistic(seed), &self.log_path(seed));
-        let o = run.run_in_process();
+        let o = run.run_in_process_with_operator(operator);
         println!(
             "[{} seed {seed}] {:.1} s simulated in {:.2} s",
             self.name,

@@ -38,13 +38,16 @@ fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
 }
 
+/// A truth sample: state seq, utime, trunk pose, the end effector's position and orientation.
+type TruthSample = (i64, i64, Isometry3<f64>, Vector3<f64>, UnitQuaternion<f64>);
+
 /// What a run's log holds for these figures.
 #[derive(Default)]
 struct Run {
     /// (utime, fsm_state, last_error) at every change.
     statuses: Vec<(i64, i8, String)>,
     /// Truth by state seq: utime, trunk pose, the end effector's pose (foot or gripper).
-    truth: Vec<(i64, i64, Isometry3<f64>, Vector3<f64>, UnitQuaternion<f64>)>,
+    truth: Vec<TruthSample>,
     /// Kinematic estimates: (state_seq, pose).
     kinematic: Vec<(i64, Isometry3<f64>)>,
     /// Kalman estimates: (state_seq, pose).
@@ -156,7 +159,7 @@ fn measure(run: &Run, mode_fsm: i8, holds: &[f64]) -> Measured {
     let mut estimator_position_error: f64 = 0.0;
     let mut estimator_angle_error_deg: f64 = 0.0;
     // During the manipulation: from the first increment to the end of the last hold.
-    let manipulating = |t: &(i64, i64, Isometry3<f64>, Vector3<f64>, UnitQuaternion<f64>)| {
+    let manipulating = |t: &TruthSample| {
         let s = t.1 as f64 * 1e-6;
         s >= holds[0] - HOLD && s <= *holds.last().expect("holds")
     };
