@@ -16,7 +16,9 @@
 //! | `LOCOMAN_STATUS` | FSM segments, controller tick time |
 //! | `LOCOMAN_USER` | the operator's velocity command |
 //! | `LOCOMAN_ESTIMATE` | estimator drift and velocity error |
-//! | `LOCOMAN_STATE` | robot-side mode, number of states, sim duration |
+//! | `LOCOMAN_STATE` | robot-side mode, number of states, sim duration, measured gripper openings |
+//! | `LOCOMAN_COMMAND` | commanded gripper openings |
+//! | `LOCOMAN_WBIC` | the end effectors' position targets (manipulation plots) |
 //!
 //! # Metrics
 //!
@@ -58,6 +60,17 @@
 //!
 //! With [`ReportOptions::thresholds`] set, the summary table gets a pass/fail column.
 //!
+//! # Plots
+//!
+//! `velocity.png`, `height.png`, `attitude.png`, `foot_forces.png`, `modes.png` for every log
+//! ([`OUTPUT_FILES`]); with a manipulation segment also [`MANIPULATION_FILES`]:
+//! `end_effector.png`, each single-foot or single-gripper segment's end effector, its position
+//! target (`wbic_debug_t.x_des`, in the mode's world: carried into the simulator's by the rigid
+//! transform between the estimate and the truth at the segment's first kinematic estimate)
+//! against its true position (`sim_truth_t.foot_position` / `gripper_position`) per axis; and
+//! `gripper.png`, each gripper's commanded opening (`joint_command_t.gripper_q_des`) against
+//! the true one (`sim_truth_t.gripper_opening`) and the measured one.
+//!
 //! Inside the crate: `load` reads the log into time-sorted series, `frames` turns
 //! orientations into attitudes and aligns the estimator's frame (nalgebra), `segments` cuts
 //! the run into FSM segments and command pieces, `metrics` computes the numbers, `table` the
@@ -91,7 +104,10 @@ pub use metrics::{
     STANDING_TILT_DEG, UPRIGHT_HOLD_S,
 };
 pub use options::{ReportOptions, Thresholds};
-pub use output::{find_font, write_outputs, write_outputs_with_progress, Outputs, OUTPUT_FILES};
+pub use output::{
+    find_font, write_outputs, write_outputs_with_progress, Outputs, MANIPULATION_FILES,
+    OUTPUT_FILES,
+};
 pub use table::TableRow;
 
 /// Told how a long report is getting on (`locoman-report` draws a progress bar from it). Each

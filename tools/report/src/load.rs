@@ -6,8 +6,10 @@ use std::io::BufReader;
 use std::path::Path;
 
 use lcm::log::{Event, Reader};
+use locoman_types::joints::{Arm, Leg};
 use locoman_types::locoman::{
-    controller_status_t, estimator_state_t, robot_state_t, sim_truth_t, user_command_t,
+    controller_status_t, estimator_state_t, joint_command_t, robot_state_t, sim_truth_t,
+    user_command_t, wbic_debug_t,
 };
 use locoman_types::{channels, Message};
 use nalgebra::Vector3;
@@ -29,6 +31,63 @@ pub(crate) struct TruthSample {
     pub v_lat: f64,
     /// Vertical contact force per foot, N.
     pub fz: [f64; 4],
+    /// Trunk orientation, body to world (w, x, y, z).
+    pub q: [f64; 4],
+    /// Foot centres (FR FL RR RL) and gripper frames (right, left), world m.
+    pub feet: [Vector3<f64>; 4],
+    pub grippers: [Vector3<f64>; 2],
+    /// True gripper openings (right, left), rad.
+    pub opening: [f64; 2],
+}
+
+/// An end effector with a position task in the WBIC.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub(crate) enum Effector {
+    Foot(Leg),
+    Gripper(Arm),
+}
+
+impl Effector {
+    /// The effector whose position task is called `name` in `wbic_debug_t.task_names`
+    /// (`FR_foot_position`, `FL_gripper_position`, ...).
+    fn of_task(name: &str) -> Option<Effector> {
+        let (prefix, what) = name.split_once('_')?;
+        match what {
+            "foot_position" => Leg::ALL
+                .into_iter()
+                .find(|l| l.name() == prefix)
+                .map(Effector::Foot),
+            "gripper_position" => Arm::ALL
+                .into_iter()
+                .find(|a| a.name() == prefix)
+                .map(Effector::Gripper),
+            _ => None,
+        }
+    }
+
+    /// Its true position in a truth sample.
+    pub fn position(self, t: &TruthSample) -> Vector3<f64> {
+        match self {
+            Effector::Foot(l) => t.feet[l.index()],
+            Effector::Gripper(a) => t.grippers[a.index()],
+        }
+    }
+
+    pub fn label(self) -> String {
+        match self {
+            Effector::Foot(l) => format!("{} foot", l.name()),
+            Effector::Gripper(a) => format!("{} gripper", a.name()),
+        }
+    }
+}
+
+/// An end-effector position task's desired value (`wbic_debug_t.x_des`), in the world of the
+/// controller's estimator.
+#[derive(Debug, Clone)]
+pub(crate) struct EffectorTarget {
+    pub t_us: i64,
+    pub effector: Effector,
+    pub x: Vector3<f64>,
 }
 
 #[derive(Debug, Clone)]
@@ -38,6 +97,9 @@ pub(crate) struct EstimateSample {
     pub v: Vector3<f64>,
     pub attitude: Attitude,
     pub kalman: bool,
+    pub kinematic: bool,
+    /// Orientation, body to world (w, x, y, z).
+    pub q: [f64; 4],
 }
 
 #[derive(Debug, Clone, Default)]
@@ -50,6 +112,12 @@ pub(crate) struct RunData {
     pub states: Vec<(i64, i8, [f64; 4])>,
     /// (utime, velocity)
     pub user: Vec<(i64, [f64; 3])>,
+    /// End-effector position targets of the WBIC.
+    pub effector_targets: Vec<EffectorTarget>,
+    /// (utime, gripper_q_des) of `joint_command_t`, rad.
+    pub gripper_commands: Vec<(i64, [f64; 2])>,
+    /// (utime, gripper_q) of `robot_state_t`: the measured openings, rad.
+    pub gripper_measured: Vec<(i64, [f64; 2])>,
     /// `seq` of every `LOCOMAN_STATE` and `state_seq` of every `LOCOMAN_SIM_TRUTH`, as logged.
     pub state_seqs: Vec<i64>,
     pub truth_seqs: Vec<i64>,
@@ -135,6 +203,8 @@ pub(crate) fn load(
                     v: m.velocity.into(),
                     attitude: Attitude::new(m.orientation, m.angular_velocity),
                     kalman: m.estimator == estimator_state_t::ESTIMATOR_KALMAN,
+                    kinematic: m.estimator == estimator_state_t::ESTIMATOR_KINEMATIC,
+                    q: m.orientation,
                 });
             }
             channels::STATUS => {
@@ -145,6 +215,23 @@ pub(crate) fn load(
                 let m: robot_state_t = decode(&ev, path, channels::STATE)?;
                 data.states.push((m.utime, m.mode, m.foot_force));
                 data.state_seqs.push(m.seq);
+                data.gripper_measured.push((m.utime, m.gripper_q));
+            }
+            channels::COMMAND => {
+                let m: joint_command_t = decode(&ev, path, channels::COMMAND)?;
+                data.gripper_commands.push((m.utime, m.gripper_q_des));
+            }
+            channels::WBIC => {
+                let m: wbic_debug_t = decode(&ev, path, channels::WBIC)?;
+                for (name, x) in m.task_names.iter().zip(&m.x_des) {
+                    if let Some(effector) = Effector::of_task(name) {
+                        data.effector_targets.push(EffectorTarget {
+                            t_us: m.utime,
+                            effector,
+                            x: Vector3::new(x[0], x[1], x[2]),
+                        });
+                    }
+                }
             }
             channels::USER => {
                 let m: user_command_t = decode(&ev, path, channels::USER)?;
@@ -160,6 +247,9 @@ pub(crate) fn load(
     data.status.sort_by_key(|x| x.0);
     data.states.sort_by_key(|x| x.0);
     data.user.sort_by_key(|x| x.0);
+    data.effector_targets.sort_by_key(|x| x.t_us);
+    data.gripper_commands.sort_by_key(|x| x.0);
+    data.gripper_measured.sort_by_key(|x| x.0);
     Ok(data)
 }
 
@@ -175,5 +265,9 @@ fn truth_sample(m: &sim_truth_t) -> TruthSample {
         v_fwd: v_yaw.x,
         v_lat: v_yaw.y,
         fz: m.foot_forces.map(|f| f[2]),
+        q: m.orientation,
+        feet: m.foot_position.map(Vector3::from),
+        grippers: m.gripper_position.map(Vector3::from),
+        opening: m.gripper_opening,
     }
 }

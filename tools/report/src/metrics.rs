@@ -219,7 +219,7 @@ pub struct TimingMetrics {
 }
 
 /// Index of the truth sample at `t_us`, else the last one before it within the pairing gap.
-fn truth_at(truth: &[TruthSample], t_us: i64) -> Option<usize> {
+pub(crate) fn truth_at(truth: &[TruthSample], t_us: i64) -> Option<usize> {
     let i = truth.partition_point(|x| x.t_us <= t_us).checked_sub(1)?;
     (t_us - truth[i].t_us <= MAX_PAIRING_GAP_US).then_some(i)
 }

@@ -19,10 +19,16 @@ pub const OUTPUT_FILES: [&str; 7] = [
     "modes.png",
 ];
 
+/// The plots [`write_outputs`] writes besides [`OUTPUT_FILES`] when the log has a
+/// manipulation segment (single foot, single gripper, bimanual, loco-manipulation): each end
+/// effector's position target (the WBIC task's `x_des`, carried into the simulator's world)
+/// against its true position, and the grippers' commanded and true openings.
+pub const MANIPULATION_FILES: [&str; 2] = ["end_effector.png", "gripper.png"];
+
 /// What [`write_outputs`] wrote.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Outputs {
-    /// Every file written ([`OUTPUT_FILES`], in `dir`).
+    /// Every file written ([`OUTPUT_FILES`], then [`MANIPULATION_FILES`] if any, in `dir`).
     pub files: Vec<PathBuf>,
     /// Whether the plots have text (titles, labels, legends).
     pub text: bool,
@@ -135,12 +141,13 @@ fn register_font(path: &Path) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::plots::PLOT_FILES;
+    use crate::plots::{MANIPULATION_PLOT_FILES, PLOT_FILES};
 
     #[test]
     fn the_output_files_are_the_summaries_and_the_plots() {
         let (summaries, plots) = OUTPUT_FILES.split_at(2);
         assert_eq!(summaries, ["summary.md", "summary.json"]);
         assert_eq!(plots, PLOT_FILES);
+        assert_eq!(MANIPULATION_FILES, MANIPULATION_PLOT_FILES);
     }
 }

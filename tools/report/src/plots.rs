@@ -9,11 +9,15 @@ use std::path::{Path, PathBuf};
 
 use plotters::prelude::*;
 
+use locoman_types::joints::{Arm, Leg};
 use locoman_types::locoman::robot_state_t;
 use locoman_types::modes::FsmId;
+use nalgebra::{Isometry3, Point3, Translation3, Vector3};
 
-use crate::frames::rotate_z;
-use crate::load::{s, TruthSample};
+use crate::frames::{orientation, rotate_z};
+use crate::load::{s, us, Effector, TruthSample};
+use crate::metrics::truth_at;
+use crate::segments::{window, Span};
 use crate::{Progress, Report, ReportError};
 
 /// Points per plotted series at most (min/max per bucket keeps spikes visible).
@@ -28,9 +32,12 @@ const GREEN_: RGBColor = RGBColor(44, 160, 44);
 const RED_: RGBColor = RGBColor(214, 39, 40);
 const PURPLE: RGBColor = RGBColor(148, 103, 189);
 const GRAY: RGBColor = RGBColor(110, 110, 110);
+const PINK: RGBColor = RGBColor(227, 119, 194);
+const CYAN: RGBColor = RGBColor(23, 190, 207);
+const BROWN: RGBColor = RGBColor(140, 86, 75);
 
 struct Line {
-    label: &'static str,
+    label: String,
     points: Vec<(f64, f64)>,
     color: RGBColor,
     width: u32,
@@ -38,9 +45,9 @@ struct Line {
 }
 
 impl Line {
-    fn new(label: &'static str, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
+    fn new(label: impl Into<String>, color: RGBColor, points: Vec<(f64, f64)>) -> Self {
         Line {
-            label,
+            label: label.into(),
             points: decimate(points.into_iter().filter(|p| p.1.is_finite()).collect()),
             color,
             width: 2,
@@ -229,8 +236,10 @@ fn draw_panel(area: &Area<'_>, panel: &Panel, x: Range<f64>, text: bool) -> Resu
                 .draw_series(LineSeries::new(line.points.iter().copied(), style))
                 .map_err(|e| err(&e))?
         };
-        anno.label(line.label)
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+        if !line.label.is_empty() {
+            anno.label(line.label.as_str())
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 24, y)], style));
+        }
     }
     if text && panel.lines.iter().any(|l| !l.label.is_empty()) {
         chart
@@ -333,6 +342,8 @@ struct Figure {
     title: &'static str,
     panel_height: u32,
     panels: Vec<Panel>,
+    /// The time axis, s, when not the whole run's.
+    x: Option<Range<f64>>,
 }
 
 /// The plot files [`write_plots`] writes, in order.
@@ -343,6 +354,10 @@ pub(crate) const PLOT_FILES: [&str; 5] = [
     "foot_forces.png",
     "modes.png",
 ];
+
+/// The plot files [`write_plots`] writes after [`PLOT_FILES`] when the log has a manipulation
+/// segment.
+pub(crate) const MANIPULATION_PLOT_FILES: [&str; 2] = ["end_effector.png", "gripper.png"];
 
 /// Draws the plots into `dir`; with `text = false` without any text (no font needed).
 pub(crate) fn write_plots(
@@ -363,13 +378,18 @@ pub(crate) fn write_plots(
     if t_end <= t_start {
         t_end = t_start + 1.0;
     }
-    let figures = figures(report, t_start, t_end);
+    let mut figures = figures(report, t_start, t_end);
     debug_assert!(figures.iter().map(|f| f.file).eq(PLOT_FILES));
+    figures.extend(manipulation_figures(report));
+    debug_assert!(figures[PLOT_FILES.len()..]
+        .iter()
+        .map(|f| f.file)
+        .all(|f| MANIPULATION_PLOT_FILES.contains(&f)));
     let mut files = Vec::new();
     for (k, figure) in figures.iter().enumerate() {
         progress.drawing(figure.file, k, figures.len());
         let path = dir.join(figure.file);
-        let x = t_start..t_end;
+        let x = figure.x.clone().unwrap_or(t_start..t_end);
         draw_figure(&path, report.options.title.as_deref(), figure, x, text)?;
         files.push(path);
     }
@@ -408,6 +428,7 @@ fn figures(report: &Report, t_start: f64, t_end: f64) -> Vec<Figure> {
             velocity_panel("Lateral velocity", "vy (m/s)", 1, |p| p.v_lat),
             velocity_panel("Yaw rate", "yaw rate (rad/s)", 2, |p| p.attitude.yaw_rate),
         ],
+        x: None,
     };
 
     let nominal = report.options.nominal_height_m;
@@ -425,6 +446,7 @@ fn figures(report: &Report, t_start: f64, t_end: f64) -> Vec<Figure> {
             ],
             categories: None,
         }],
+        x: None,
     };
 
     let angle_panel = |title: &str, y_desc, k: usize, f: fn(&TruthSample) -> f64| Panel {
@@ -444,6 +466,7 @@ fn figures(report: &Report, t_start: f64, t_end: f64) -> Vec<Figure> {
             angle_panel("Roll", "roll (°)", 4, |p| p.attitude.roll.to_degrees()),
             angle_panel("Pitch", "pitch (°)", 5, |p| p.attitude.pitch.to_degrees()),
         ],
+        x: None,
     };
 
     const FEET: [&str; 4] = [
@@ -483,6 +506,7 @@ fn figures(report: &Report, t_start: f64, t_end: f64) -> Vec<Figure> {
         title: "Vertical contact force per foot",
         panel_height: 260,
         panels: foot_panels,
+        x: None,
     };
 
     let mode_panel = |title: &str, y_desc, color, values: Vec<(f64, f64)>, names| Panel {
@@ -515,8 +539,195 @@ fn figures(report: &Report, t_start: f64, t_end: f64) -> Vec<Figure> {
                     .to_vec(),
             ),
         ],
+        x: None,
     };
     vec![velocity, height, attitude, foot_forces, modes]
+}
+
+/// Whether an FSM state is a manipulation mode.
+fn is_manipulation(state: i8) -> bool {
+    matches!(
+        FsmId::from_code(state),
+        Some(
+            FsmId::SingleFootManipulation
+                | FsmId::SingleGripperManipulation
+                | FsmId::BimanualManipulation
+                | FsmId::LocoManipulation
+        )
+    )
+}
+
+/// One end effector over one manipulation segment: its position task's target, carried into
+/// the simulator's world, and its true position, (s, world m).
+#[derive(Debug, Clone)]
+pub(crate) struct EffectorTrack {
+    pub effector: Effector,
+    pub target: Vec<(f64, Vector3<f64>)>,
+    pub truth: Vec<(f64, Vector3<f64>)>,
+}
+
+/// The end effectors of every manipulation segment with a position task (single foot, single
+/// gripper; loco-manipulation holds an orientation only). A mode's targets are in its
+/// estimator's world, fixed through the segment: it is tied to the simulator's by the pose of
+/// the estimate and of the truth at the segment's first kinematic estimate (where that
+/// estimator restarts, in the Kalman filter's world at the filter's pose), else at its first
+/// estimate, and every target is carried by that one rigid transform.
+pub(crate) fn effector_tracks(report: &Report) -> Vec<EffectorTrack> {
+    let d = &report.data;
+    let mut tracks = Vec::new();
+    for seg in report.segments.iter().filter(|g| is_manipulation(g.state)) {
+        let span = Span::new(us(seg.start_s), us(seg.end_s));
+        let targets = window(&d.effector_targets, span, |x| x.t_us);
+        if targets.is_empty() {
+            continue;
+        }
+        let estimates = window(&d.estimates, span, |x| x.t_us);
+        let Some(e) = estimates
+            .iter()
+            .find(|e| e.kinematic)
+            .or_else(|| estimates.first())
+        else {
+            continue;
+        };
+        let Some(i) = truth_at(&d.truth, e.t_us) else {
+            continue;
+        };
+        let pose = |p: &Vector3<f64>, q: [f64; 4]| {
+            Isometry3::from_parts(Translation3::from(*p), orientation(q))
+        };
+        let truth = &d.truth[i];
+        let align = pose(&truth.p, truth.q) * pose(&e.p, e.q).inverse();
+        let mut effectors: Vec<Effector> = Vec::new();
+        for t in targets {
+            if !effectors.contains(&t.effector) {
+                effectors.push(t.effector);
+            }
+        }
+        for effector in effectors {
+            let mine: Vec<_> = targets.iter().filter(|t| t.effector == effector).collect();
+            let target = mine
+                .iter()
+                .map(|t| (s(t.t_us), (align * Point3::from(t.x)).coords))
+                .collect();
+            // The truth while the task runs (a foot's task ends where its gripper's begins).
+            let runs = Span::new(mine[0].t_us, mine[mine.len() - 1].t_us);
+            let truth = window(&d.truth, runs, |x| x.t_us)
+                .iter()
+                .map(|x| (s(x.t_us), effector.position(x)))
+                .collect();
+            tracks.push(EffectorTrack {
+                effector,
+                target,
+                truth,
+            });
+        }
+    }
+    tracks
+}
+
+/// `end_effector.png` and `gripper.png`, when the log has a manipulation segment, over the
+/// manipulation segments' time (half a second either side).
+fn manipulation_figures(report: &Report) -> Vec<Figure> {
+    let d = &report.data;
+    let spans: Vec<(f64, f64)> = report
+        .segments
+        .iter()
+        .filter(|g| is_manipulation(g.state))
+        .map(|g| (g.start_s, g.end_s))
+        .collect();
+    let (Some(first), Some(last)) = (spans.first(), spans.last()) else {
+        return Vec::new();
+    };
+    let x = (first.0 - 0.5)..(last.1 + 0.5).max(first.0 + 0.5);
+    let tracks = effector_tracks(report);
+    // Truth and target colours of each end effector.
+    let colours = |e: Effector| match e {
+        Effector::Foot(Leg::FrontRight | Leg::RearRight) => (BLUE_, ORANGE),
+        Effector::Foot(_) => (PURPLE, PINK),
+        Effector::Gripper(Arm::Right) => (GREEN_, RED_),
+        Effector::Gripper(Arm::Left) => (CYAN, BROWN),
+    };
+    let axis_panel = |k: usize, name: &str| {
+        let mut lines = Vec::new();
+        let mut labelled: Vec<Effector> = Vec::new();
+        for track in &tracks {
+            let first = !labelled.contains(&track.effector);
+            labelled.push(track.effector);
+            let label = |what: &str| {
+                if first {
+                    format!("{} {what}", track.effector.label())
+                } else {
+                    String::new()
+                }
+            };
+            let (truth, target) = colours(track.effector);
+            lines.push(Line::new(
+                label("truth"),
+                truth,
+                track.truth.iter().map(|(t, p)| (*t, p[k])).collect(),
+            ));
+            lines.push(
+                Line::new(
+                    label("target"),
+                    target,
+                    track.target.iter().map(|(t, p)| (*t, p[k])).collect(),
+                )
+                .dashed(),
+            );
+        }
+        Panel {
+            title: format!("End effector {name}: target (WBIC x_des) vs truth"),
+            y_desc: ["x (m)", "y (m)", "z (m)"][k],
+            lines,
+            categories: None,
+        }
+    };
+    let end_effector = Figure {
+        file: "end_effector.png",
+        title: "End effectors of the manipulation modes (simulator world)",
+        panel_height: 330,
+        panels: vec![axis_panel(0, "x"), axis_panel(1, "y"), axis_panel(2, "z")],
+        x: Some(x.clone()),
+    };
+    let t_end = x.end;
+    let gripper_panel = |a: Arm| {
+        let k = a.index();
+        Panel {
+            title: format!("{} gripper opening", a.name()),
+            y_desc: "opening (rad)",
+            lines: vec![
+                Line::new(
+                    "truth (finger angle)",
+                    BLUE_,
+                    d.truth.iter().map(|p| (s(p.t_us), p.opening[k])).collect(),
+                ),
+                Line::new(
+                    "commanded (joint_command_t)",
+                    ORANGE,
+                    steps(d.gripper_commands.iter().map(|c| (s(c.0), c.1[k])), t_end),
+                )
+                .dashed(),
+                Line::new(
+                    "measured (robot_state_t)",
+                    GREEN_,
+                    d.gripper_measured
+                        .iter()
+                        .map(|m| (s(m.0), m.1[k]))
+                        .collect(),
+                )
+                .thin(),
+            ],
+            categories: None,
+        }
+    };
+    let gripper = Figure {
+        file: "gripper.png",
+        title: "Gripper openings: commanded vs true",
+        panel_height: 360,
+        panels: vec![gripper_panel(Arm::Right), gripper_panel(Arm::Left)],
+        x: Some(x),
+    };
+    vec![end_effector, gripper]
 }
 
 /// Short axis labels of the FSM states (their full names do not fit beside the plot).
@@ -555,6 +766,110 @@ mod tests {
         assert!(d.len() <= MAX_PLOT_POINTS + 2, "{}", d.len());
         assert!(d.contains(&(12_345.0, 9.0)) && d.contains(&(777.0, -4.0)));
         assert!(d.windows(2).all(|w| w[0].0 < w[1].0));
+    }
+
+    /// The targets of a manipulation segment, in an estimator's world turned and moved against
+    /// the truth's, land on the truth when carried by the pose of the estimate and the truth at
+    /// the segment's first kinematic estimate (the Kalman estimates before it, in another
+    /// world, are not used).
+    #[test]
+    fn end_effector_targets_are_carried_into_the_truth_world_by_the_first_kinematic_estimate() {
+        use lcm::log::Writer;
+        use locoman_types::channels;
+        use locoman_types::locoman::{
+            controller_status_t, estimator_state_t, sim_truth_t, wbic_debug_t,
+        };
+        use nalgebra::UnitQuaternion;
+
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("manipulation.lcmlog");
+        let mut w = Writer::create(&path).unwrap();
+        // The estimator's world in the truth's: X_WE.
+        let x_we = Isometry3::from_parts(
+            Translation3::new(0.4, -1.2, 0.03),
+            UnitQuaternion::from_euler_angles(0.01, -0.02, 0.8),
+        );
+        let quat = |q: UnitQuaternion<f64>| [q.w, q.i, q.j, q.k];
+        for k in 0..40_i64 {
+            let t_us = 1_000_000 + 2_500 * k;
+            let tf = k as f64 * 0.0025;
+            // The trunk (truth) and its estimate in the estimator's world.
+            let trunk = Isometry3::from_parts(
+                Translation3::new(0.1 + 0.01 * tf, 0.02, 0.3),
+                UnitQuaternion::from_euler_angles(0.0, 0.05, 0.2 + tf),
+            );
+            let est = x_we.inverse() * trunk;
+            let target = Point3::new(0.3 + tf, -0.1, 0.05 - tf);
+            let foot = Point3::new(0.2, -0.13 + tf, 0.06);
+            let mut truth = sim_truth_t {
+                utime: t_us,
+                state_seq: k,
+                position: trunk.translation.vector.into(),
+                orientation: quat(trunk.rotation),
+                ..Default::default()
+            };
+            truth.gripper_position[1] = (x_we * target).coords.into();
+            truth.foot_position[0] = (x_we * foot).coords.into();
+            w.write_message(t_us, channels::SIM_TRUTH, &truth).unwrap();
+            let status = controller_status_t {
+                utime: t_us,
+                state_seq: k,
+                fsm_state: controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION,
+                ..Default::default()
+            };
+            w.write_message(t_us, channels::STATUS, &status).unwrap();
+            // Kalman estimates, in a world off by a metre, before the kinematic ones.
+            let kinematic = k >= 10;
+            let off = if kinematic { 0.0 } else { 1.0 };
+            let estimate = estimator_state_t {
+                utime: t_us,
+                state_seq: k,
+                position: (est.translation.vector + Vector3::new(off, 0.0, 0.0)).into(),
+                orientation: quat(est.rotation),
+                estimator: if kinematic {
+                    estimator_state_t::ESTIMATOR_KINEMATIC
+                } else {
+                    estimator_state_t::ESTIMATOR_KALMAN
+                },
+                ..Default::default()
+            };
+            w.write_message(t_us, channels::ESTIMATE, &estimate)
+                .unwrap();
+            let names = ["FL_gripper_position", "torso_position", "FR_foot_position"];
+            let six = |p: Point3<f64>| [p.x, p.y, p.z, 0.0, 0.0, 0.0];
+            let wbic = wbic_debug_t {
+                utime: t_us,
+                state_seq: k,
+                num_tasks: 3,
+                task_names: names.map(String::from).to_vec(),
+                task_dims: vec![3; 3],
+                x_des: vec![six(target), [9.0; 6], six(foot)],
+                x_act: vec![[0.0; 6]; 3],
+                xd_des: vec![[0.0; 6]; 3],
+                xd_act: vec![[0.0; 6]; 3],
+                xdd_cmd: vec![[0.0; 6]; 3],
+                ..Default::default()
+            };
+            w.write_message(t_us, channels::WBIC, &wbic).unwrap();
+        }
+        w.flush().unwrap();
+        let report = crate::analyze(&path, &crate::ReportOptions::default()).unwrap();
+        let tracks = effector_tracks(&report);
+        let names: Vec<String> = tracks.iter().map(|t| t.effector.label()).collect();
+        assert_eq!(names, ["FL gripper", "FR foot"]);
+        for track in &tracks {
+            assert_eq!(track.target.len(), 40);
+            let mut worst: f64 = 0.0;
+            for (t, p) in &track.target {
+                let truth = track
+                    .truth
+                    .iter()
+                    .find(|x| x.0 == *t)
+                    .expect("truth at the target's time");
+                worst = worst.max((p - truth.1).norm());
+            }
+            assert!(worst < 1e-12, "{}: {worst:e} m", track.effector.label());
+        }
     }
 
     #[test]

@@ -10,10 +10,12 @@ use std::process::Command;
 
 use lcm::log::Writer;
 use locoman_report::{
-    analyze, write_outputs, ReportError, ReportOptions, Thresholds, OUTPUT_FILES,
+    analyze, write_outputs, ReportError, ReportOptions, Thresholds, MANIPULATION_FILES,
+    OUTPUT_FILES,
 };
 use locoman_types::locoman::{
-    controller_status_t, estimator_state_t, robot_state_t, sim_truth_t, user_command_t,
+    controller_status_t, estimator_state_t, joint_command_t, robot_state_t, sim_truth_t,
+    user_command_t, wbic_debug_t,
 };
 use locoman_types::{channels, Message};
 
@@ -44,7 +46,13 @@ struct Variant {
     /// States (and their truth) with seq in this range are not logged, as a recorder that
     /// dropped messages leaves them out.
     unlogged: Option<std::ops::Range<i64>>,
+    /// Single-gripper manipulation over [`MANIPULATION_S`] instead of stance: the kinematic
+    /// estimator, the gripper's position task, its truth and the gripper commands.
+    manipulation: bool,
 }
+
+/// When the `manipulation` variant is in the single-gripper mode, s.
+const MANIPULATION_S: std::ops::Range<f64> = 1.0..2.5;
 
 /// The sim profile and seed the synthetic truth names.
 const PROFILE: i8 = sim_truth_t::PROFILE_REALISTIC;
@@ -135,8 +143,21 @@ fn write_log(path: &Path, variant: Variant) {
         if logged {
             w.write_message(log_time, channels::STATE, &state).unwrap();
         }
+        let manipulating = variant.manipulation && MANIPULATION_S.contains(&t);
+        // The gripper's target in the estimator's world, and where the gripper truly is: the
+        // target carried into the truth's world, behind it by 10 ms.
+        let target = |t: f64| {
+            let u = (t - MANIPULATION_S.start).max(0.0);
+            [0.35 + 0.05 * (2.0 * PI * u).sin(), -0.15, 0.06 + 0.04 * u]
+        };
+        let carried = |x: [f64; 3]| {
+            let r = rot_z(ALIGN_YAW, x);
+            std::array::from_fn(|i| r[i] + ALIGN_T[i])
+        };
         let truth = sim_truth_t {
             version: sim_truth_t::VERSION,
+            gripper_position: [carried(target(t - 0.01)), [0.0; 3]],
+            gripper_opening: [if t < 1.8 { 0.7 } else { 0.35 }, 0.02],
             utime: t_us,
             state_seq: k,
             position: p,
@@ -157,6 +178,8 @@ fn write_log(path: &Path, variant: Variant) {
             state_seq: k,
             fsm_state: if loco {
                 controller_status_t::FSM_LOCOMOTION
+            } else if manipulating {
+                controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION
             } else {
                 controller_status_t::FSM_STANCE
             },
@@ -187,14 +210,47 @@ fn write_log(path: &Path, variant: Variant) {
                 velocity: rot_z(-ALIGN_YAW, v_err),
                 angular_velocity: w_body,
                 contact: [1.0; 4],
-                estimator: estimator_state_t::ESTIMATOR_KALMAN,
+                estimator: if manipulating {
+                    estimator_state_t::ESTIMATOR_KINEMATIC
+                } else {
+                    estimator_state_t::ESTIMATOR_KALMAN
+                },
             }
         };
         w.write_message(log_time + 3, channels::ESTIMATE, &estimate)
             .unwrap();
         // A channel the report does not read, with bytes that decode as nothing.
-        w.write_event(log_time + 4, channels::COMMAND, b"not a joint_command_t")
+        w.write_event(log_time + 4, "LOCOMAN_UNREAD", b"not a message")
             .unwrap();
+        if manipulating {
+            let x = carried(target(t));
+            let x = rot_z(-ALIGN_YAW, std::array::from_fn(|i| x[i] - ALIGN_T[i]));
+            let wbic = wbic_debug_t {
+                utime: t_us,
+                state_seq: k,
+                num_tasks: 1,
+                task_names: vec!["FR_gripper_position".into()],
+                task_dims: vec![3],
+                x_des: vec![[x[0], x[1], x[2], 0.0, 0.0, 0.0]],
+                x_act: vec![[0.0; 6]],
+                xd_des: vec![[0.0; 6]],
+                xd_act: vec![[0.0; 6]],
+                xdd_cmd: vec![[0.0; 6]],
+                ..Default::default()
+            };
+            w.write_message(log_time + 4, channels::WBIC, &wbic)
+                .unwrap();
+        }
+        if variant.manipulation {
+            let command = joint_command_t {
+                utime: t_us,
+                state_seq: k,
+                gripper_q_des: [if t < 1.8 { 0.7 } else { 0.02 }, 0.02],
+                ..Default::default()
+            };
+            w.write_message(log_time + 4, channels::COMMAND, &command)
+                .unwrap();
+        }
 
         if k % 8 == 0 {
             let user = user_command_t {
@@ -485,6 +541,10 @@ fn the_binary_prints_the_table_and_writes_every_file() {
     for name in OUTPUT_FILES.iter().filter(|n| n.ends_with(".png")) {
         assert_png(&out_dir.join(name));
     }
+    // No manipulation, no manipulation plots.
+    for name in MANIPULATION_FILES {
+        assert!(!out_dir.join(name).exists(), "{name} written");
+    }
     // summary.md is the printed table; summary.json holds the metrics.
     let md = std::fs::read_to_string(out_dir.join("summary.md")).unwrap();
     assert!(
@@ -726,4 +786,36 @@ fn the_nominal_height_flag_sets_the_reference_of_the_height_errors() {
     close("mean height error", mean, NOMINAL - 0.27, 1e-9);
     let md = std::fs::read_to_string(out.join("summary.md")).unwrap();
     assert!(md.starts_with("# LocoMan run report: synthetic"), "{md}");
+}
+
+#[test]
+fn a_log_with_manipulation_also_gets_the_end_effector_and_gripper_plots() {
+    let dir = tempfile::tempdir().unwrap();
+    let variant = Variant {
+        manipulation: true,
+        ..Variant::default()
+    };
+    let log = synthetic_log(dir.path(), variant);
+    let r = analyze(&log, &ReportOptions::default()).unwrap();
+    assert!(
+        r.segments
+            .iter()
+            .any(|s| s.name == "SINGLE_GRIPPER_MANIPULATION"),
+        "{:?}",
+        r.segments
+    );
+    let out_dir = dir.path().join("report");
+    let font = locoman_report::find_font();
+    let outputs = write_outputs(&r, &out_dir, font.as_deref()).unwrap();
+    assert_eq!(
+        outputs.files.len(),
+        OUTPUT_FILES.len() + MANIPULATION_FILES.len()
+    );
+    for name in OUTPUT_FILES
+        .iter()
+        .chain(&MANIPULATION_FILES)
+        .filter(|n| n.ends_with(".png"))
+    {
+        assert_png(&out_dir.join(name));
+    }
 }

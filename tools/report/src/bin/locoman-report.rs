@@ -14,8 +14,10 @@ use locoman_report::{
 };
 
 /// Reads the LCM log of a run (LOCOMAN_SIM_TRUTH, LOCOMAN_STATE, LOCOMAN_ESTIMATE,
-/// LOCOMAN_STATUS, LOCOMAN_USER), prints the summary table and writes into DIR: summary.md,
-/// summary.json, velocity.png, height.png, attitude.png, foot_forces.png and modes.png.
+/// LOCOMAN_STATUS, LOCOMAN_USER, LOCOMAN_COMMAND, LOCOMAN_WBIC), prints the summary table and
+/// writes into DIR: summary.md, summary.json, velocity.png, height.png, attitude.png,
+/// foot_forces.png and modes.png, and with a manipulation mode in the log end_effector.png and
+/// gripper.png.
 #[derive(Debug, Parser)]
 #[command(
     name = "locoman-report",
