@@ -21,7 +21,8 @@
 //! - [`MujocoBackend`]: the backend, plus `reset`, `set_state`, `push` /
 //!   `apply_base_impulse` for robustness tests, `time_us`, and access to the MuJoCo model and
 //!   data.
-//! - [`snapshot()`]: a PNG of the current state, rendered offscreen (EGL).
+//! - [`snapshot()`]: a PNG of the current state, rendered offscreen (EGL); [`SnapshotAt`]: one
+//!   taken at a given time of a run, without changing it.
 //!
 //! Nothing in `read`, `write`, `step` or `ground_truth` allocates (a test counts). A
 //! simulation that blows up returns `BackendError::Diverged` from then on, until a reset.
@@ -81,7 +82,7 @@ pub use config::{
 };
 pub use locoman_description::mjcf;
 pub use randomize::Realization;
-pub use snapshot::snapshot;
+pub use snapshot::{snapshot, SnapshotAt};
 
 #[doc(no_inline)]
 pub use locoman_robot::backend::Backend;

@@ -17,7 +17,7 @@ use clap::{Parser, ValueEnum};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
-use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig};
+use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig, SnapshotAt};
 
 /// The robot-side runtime with MuJoCo as its backend, on the real robot's LCM channels.
 #[derive(Debug, Parser)]
@@ -25,7 +25,8 @@ use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig};
     name = "locoman-sim",
     override_usage = "locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose POSE]\n                   \
                       [--lcm-url URL] [--config SIM.toml] [--profile PROFILE] [--seed N]\n                   \
-                      [--scene SCENE] [--answer-timeout-ms MS] [--drop-commands P]\n       \
+                      [--scene SCENE] [--answer-timeout-ms MS] [--drop-commands P]\n                   \
+                      [--snapshot-at T FILE.png]\n       \
                       locoman-sim --snapshot FILE.png [--pose POSE] [--scene SCENE] [--config SIM.toml]",
     after_help = "The robot side starts PASSIVE: send estop_t{action = ACTION_ARM} on LOCOMAN_ESTOP \
                   once commands are flowing (see robot/src/runtime.rs for the modes). SIGINT or \
@@ -76,6 +77,23 @@ struct Args {
     /// Write a PNG of the robot in its initial pose (headless, EGL) and exit
     #[arg(long, value_name = "FILE.png")]
     snapshot: Option<PathBuf>,
+    /// Write a PNG of the running simulation when its time reaches T seconds (headless, EGL),
+    /// from a copy of the state: the run goes on as without it. A run that ends before T, or a
+    /// picture that cannot be rendered, makes the exit status 1 at the end
+    #[arg(long, num_args = 2, value_names = ["T", "FILE.png"], conflicts_with = "snapshot")]
+    snapshot_at: Option<Vec<String>>,
+}
+
+/// `--snapshot-at T FILE.png`: the time, µs, and the file.
+fn snapshot_at(values: &[String]) -> Result<(i64, PathBuf)> {
+    let [t, path] = values else {
+        anyhow::bail!("--snapshot-at takes a time and a file");
+    };
+    let seconds = match t.parse::<f64>() {
+        Ok(s) if s.is_finite() && s >= 0.0 => s,
+        _ => anyhow::bail!("--snapshot-at {t}: the time must be a number of seconds ≥ 0"),
+    };
+    Ok(((seconds * 1e6).round() as i64, PathBuf::from(path)))
 }
 
 /// `--profile`, spelled as in the simulation settings (`profile`).
@@ -210,6 +228,7 @@ fn main() -> Result<()> {
         return Ok(());
     }
 
+    let picture = args.snapshot_at.as_deref().map(snapshot_at).transpose()?;
     let desc = locoman_description::Description::locoman();
     let limits = JointLimits::from_description(&desc).context("robot description")?;
     let runtime =
@@ -225,7 +244,30 @@ fn main() -> Result<()> {
         ..NodeConfig::default()
     };
     tracing::info!(url = lcm.url(), ?pacing, ?pose, "simulating");
-    let (stats, runtime) = node::run(&mut backend, runtime, &lcm, &node_config, &stop)?;
+    let (stats, runtime, picture) = match &picture {
+        None => {
+            let (stats, runtime) = node::run(&mut backend, runtime, &lcm, &node_config, &stop)?;
+            (stats, runtime, None)
+        }
+        Some((at_us, path)) => {
+            let mut pictured = SnapshotAt::new(&mut backend, *at_us, path, 960, 720);
+            let (stats, runtime) = node::run(&mut pictured, runtime, &lcm, &node_config, &stop)?;
+            let outcome = match pictured.finish() {
+                Ok(Some(t)) => Ok(format!(
+                    "wrote {} at {:.3} s",
+                    path.display(),
+                    t as f64 * 1e-6
+                )),
+                Ok(None) => Err(anyhow::anyhow!(
+                    "--snapshot-at: the run ended at {:.3} s, before {:.3} s",
+                    stats.end_time_us as f64 * 1e-6,
+                    *at_us as f64 * 1e-6
+                )),
+                Err(e) => Err(anyhow::Error::new(e).context("--snapshot-at")),
+            };
+            (stats, runtime, Some(outcome))
+        }
+    };
     if stats.stopped {
         tracing::info!("stopped on request, after damping");
     }
@@ -242,5 +284,10 @@ fn main() -> Result<()> {
         runtime.gate().rejected(),
         stats.commands_dropped,
     );
+    match picture {
+        Some(Ok(wrote)) => println!("{wrote}"),
+        Some(Err(e)) => return Err(e),
+        None => {}
+    }
     Ok(())
 }

@@ -1,9 +1,13 @@
 //! Headless pictures of the simulation: MuJoCo's own OpenGL renderer on an offscreen EGL
 //! context (mujoco-rs `renderer` feature; EGL is loaded at run time from the system's
-//! `libEGL.so.1`, e.g. Mesa's software rasterizer on a machine without a GPU).
+//! `libEGL.so.1`, e.g. Mesa's software rasterizer on a machine without a GPU): [`snapshot`]
+//! of a backend's state now, and [`SnapshotAt`], a backend that takes one on its way through a
+//! run.
 
 use std::path::Path;
 
+use locoman_robot::backend::{ActuatorCommand, Backend, BackendError, Sensors};
+use locoman_types::locoman::sim_truth_t;
 use mujoco_rs::prelude::*;
 use mujoco_rs::renderer::{png, MjRenderer};
 
@@ -95,4 +99,90 @@ pub fn snapshot(
     renderer
         .save_rgb(path)
         .map_err(|e| render_err(&format!("cannot write {}", path.display()), &e))
+}
+
+/// A [`MujocoBackend`] that writes one [`snapshot`] when its time first reaches `at_us`, on
+/// the way through a run (`locoman-sim --snapshot-at`): after the `step` that gets there, from
+/// a copy of the state, so the physics, the sensors and the messages are those of a run
+/// without it. The picture takes a moment of wall time (a GL context is opened for it), which
+/// a lockstep run waits out and a realtime run counts as an overrun.
+///
+/// A picture that cannot be rendered does not stop the run: the error is kept for
+/// [`SnapshotAt::finish`].
+#[derive(Debug)]
+pub struct SnapshotAt<'a> {
+    backend: &'a mut MujocoBackend,
+    at_us: i64,
+    path: std::path::PathBuf,
+    size: (u32, u32),
+    /// Simulation time of the picture, µs, once taken, and its outcome.
+    taken: Option<(i64, Result<(), SimError>)>,
+}
+
+impl<'a> SnapshotAt<'a> {
+    /// `backend`, pictured `width` × `height` into `path` at simulation time `at_us`.
+    pub fn new(
+        backend: &'a mut MujocoBackend,
+        at_us: i64,
+        path: &Path,
+        width: u32,
+        height: u32,
+    ) -> SnapshotAt<'a> {
+        SnapshotAt {
+            backend,
+            at_us,
+            path: path.to_path_buf(),
+            size: (width, height),
+            taken: None,
+        }
+    }
+
+    /// The simulation time of the picture, µs, if it was taken.
+    pub fn taken_at_us(&self) -> Option<i64> {
+        self.taken.as_ref().map(|t| t.0)
+    }
+
+    /// The time of the picture (µs) and whether it was written; an error if it could not be
+    /// rendered, `Ok(None)` if the run ended before `at_us`.
+    pub fn finish(self) -> Result<Option<i64>, SimError> {
+        match self.taken {
+            None => Ok(None),
+            Some((t, r)) => r.map(|()| Some(t)),
+        }
+    }
+
+    fn maybe_take(&mut self) {
+        if self.taken.is_none() && self.backend.time_us() >= self.at_us {
+            let r = snapshot(self.backend, &self.path, self.size.0, self.size.1);
+            self.taken = Some((self.backend.time_us(), r));
+        }
+    }
+}
+
+impl Backend for SnapshotAt<'_> {
+    fn servo_period_us(&self) -> i64 {
+        self.backend.servo_period_us()
+    }
+
+    fn read(&mut self, out: &mut Sensors) -> Result<(), BackendError> {
+        self.backend.read(out)
+    }
+
+    fn write(&mut self, cmd: &ActuatorCommand) -> Result<(), BackendError> {
+        self.backend.write(cmd)
+    }
+
+    fn step(&mut self) -> Result<(), BackendError> {
+        self.backend.step()?;
+        self.maybe_take();
+        Ok(())
+    }
+
+    fn safe_stop(&mut self) {
+        self.backend.safe_stop();
+    }
+
+    fn ground_truth(&self, out: &mut sim_truth_t) -> bool {
+        self.backend.ground_truth(out)
+    }
 }

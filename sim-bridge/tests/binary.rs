@@ -88,12 +88,69 @@ fn bad_arguments_are_refused_with_a_reason() {
             "'--scene <SCENE>'\n  [possible values: flat, cube]",
         ),
         (&["--config", "/nonexistent.toml"][..], "/nonexistent.toml"),
+        (
+            &["--snapshot-at", "soon", "x.png"][..],
+            "--snapshot-at soon: the time must be a number of seconds",
+        ),
+        (
+            &["--snapshot-at", "1"][..],
+            "'--snapshot-at <T> <FILE.png>'",
+        ),
     ] {
         let out = sim().args(args).output().unwrap();
         assert!(!out.status.success(), "{args:?} was accepted");
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(err.contains(needle), "{args:?}: {err}");
     }
+}
+
+#[test]
+fn snapshot_at_pictures_the_running_simulation_and_a_run_that_ends_before_fails() {
+    locoman_test_support::in_netns!();
+    let dir = tempfile::tempdir().unwrap();
+    // Lockstep without a peer: every state waits out a 1 ms answer timeout.
+    let run = |duration: &str, png: &std::path::Path| {
+        sim()
+            .args([
+                "--lockstep",
+                "--answer-timeout-ms",
+                "1",
+                "--duration",
+                duration,
+                "--pose",
+                "standing",
+                "--lcm-url",
+                "udpm://239.255.76.67:7743?ttl=0",
+                "--snapshot-at",
+                "0.2",
+            ])
+            .arg(png)
+            .output()
+            .unwrap()
+    };
+    let png = dir.path().join("at.png");
+    let out = run("0.3", &png);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{text}{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(
+        text.contains(&format!("wrote {} at 0.200 s", png.display())),
+        "{text}"
+    );
+    let bytes = std::fs::read(&png).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    let late = dir.path().join("late.png");
+    let out = run("0.1", &late);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("the run ended at 0.100 s, before 0.200 s"),
+        "{err}"
+    );
+    assert!(!late.exists());
 }
 
 #[test]

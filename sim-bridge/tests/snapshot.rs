@@ -42,3 +42,61 @@ fn an_empty_image_is_refused() {
         Err(SimError::Render { .. })
     ));
 }
+
+/// A picture on the way through a run leaves the run as it was: the same states, tick for
+/// tick, as without it, and the picture is taken at the first tick at or after its time.
+#[test]
+fn a_snapshot_during_a_run_is_taken_at_its_time_and_changes_nothing() {
+    use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
+    use locoman_sim::SnapshotAt;
+
+    let config = SimConfig {
+        initial_pose: InitialPose::Standing,
+        ..SimConfig::realistic(3)
+    };
+    // The robot held by a joint PD for 0.1 s: a few hundred ticks with the contacts working.
+    let run = |backend: &mut dyn Backend| {
+        let (mut s, mut cmd) = (Sensors::default(), ActuatorCommand::default());
+        backend.read(&mut s).unwrap();
+        let hold = s.q;
+        let mut states = Vec::new();
+        for _ in 0..200 {
+            backend.read(&mut s).unwrap();
+            for (k, tau) in cmd.tau.iter_mut().enumerate() {
+                *tau = 40.0 * (hold[k] - s.q[k]) - 1.0 * s.qd[k];
+            }
+            cmd.q_des = hold;
+            backend.write(&cmd).unwrap();
+            backend.step().unwrap();
+            states.push((s.time_us, s.q, s.qd));
+        }
+        states
+    };
+    let mut plain = MujocoBackend::new(config.clone()).unwrap();
+    let without = run(&mut plain);
+    let path = out_dir().join("during-a-run.png");
+    let _ = std::fs::remove_file(&path);
+    let mut sim = MujocoBackend::new(config).unwrap();
+    let mut pictured = SnapshotAt::new(&mut sim, 42_250, &path, 320, 240);
+    let with = run(&mut pictured);
+    assert_eq!(pictured.finish(), Ok(Some(42_500)));
+    assert_eq!(without, with, "the picture changed the run");
+    let bytes = std::fs::read(&path).unwrap();
+    assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n");
+    assert_eq!(sim.time_us(), plain.time_us());
+    assert_eq!(sim.data().qpos(), plain.data().qpos());
+}
+
+/// A run that ends before the picture's time says so (no picture, no error).
+#[test]
+fn a_snapshot_after_the_run_is_not_taken() {
+    use locoman_robot::backend::Backend;
+    use locoman_sim::SnapshotAt;
+
+    let mut sim = MujocoBackend::new(SimConfig::default()).unwrap();
+    let path = out_dir().join("never.png");
+    let mut pictured = SnapshotAt::new(&mut sim, 1_000_000, &path, 320, 240);
+    pictured.step().unwrap();
+    assert_eq!(pictured.taken_at_us(), None);
+    assert_eq!(pictured.finish(), Ok(None));
+}
