@@ -21,9 +21,13 @@ const ARM_RGBA: [f32; 4] = [0.95, 0.55, 0.15, 1.0];
 const FLOOR_RGBA: [f32; 4] = [0.80, 0.85, 0.80, 1.0];
 const TABLE_RGBA: [f32; 4] = [0.55, 0.40, 0.28, 1.0];
 const OBJECT_RGBA: [f32; 4] = [0.20, 0.45, 0.85, 1.0];
+/// The camera's least distance from what it looks at, m.
+const VIEW_DISTANCE: f64 = 0.9;
 
 /// Writes a `width` × `height` PNG of the robot in its current state to `path`, seen from the
-/// front left, a little above, with the camera tracking the trunk.
+/// front right and above, the camera aimed at the middle of the robot and the scene (the box
+/// around their geoms' centres) and far enough back for all of it: an arm reaching out and the
+/// cube it holds over its table included.
 ///
 /// Allocates and opens a GL context on every call: for pictures, not for the servo loop.
 pub fn snapshot(
@@ -79,10 +83,23 @@ pub fn snapshot(
     data.ctrl_mut().copy_from_slice(src.ctrl());
     data.forward();
 
-    let mut camera = MjvCamera::new_tracking(trunk);
-    camera.distance = 1.1;
-    camera.azimuth = 150.0;
-    camera.elevation = -20.0;
+    // The box around the centres of the geoms but the floor (the table's too).
+    let (mut lo, mut hi) = ([f64::INFINITY; 3], [f64::NEG_INFINITY; 3]);
+    for (g, p) in data.geom_xpos().iter().enumerate() {
+        if g == floor {
+            continue;
+        }
+        for k in 0..3 {
+            lo[k] = lo[k].min(p[k]);
+            hi[k] = hi[k].max(p[k]);
+        }
+    }
+    let span = (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f64>().sqrt();
+    let mut camera = MjvCamera::new_free(&model);
+    camera.lookat = std::array::from_fn(|k| (lo[k] + hi[k]) / 2.0);
+    camera.distance = (1.5 * span).max(VIEW_DISTANCE);
+    camera.azimuth = 120.0;
+    camera.elevation = -27.0;
     let mut renderer = MjRenderer::builder()
         .width(width)
         .height(height)
