@@ -2,12 +2,16 @@
 # Runs a MuJoCo scenario headless and writes its report:
 #   scripts/run-sim.sh                      the default scenario, lockstep (as fast as it computes)
 #   scripts/run-sim.sh --realtime           the same at wall-clock speed
-#   scripts/run-sim.sh --scenario FILE      another timed list of operator commands
+#   scripts/run-sim.sh --scenario NAME|FILE another timed list of operator commands: a file, or
+#                                           the name of one in controller/scenarios/ (e.g.
+#                                           manipulation: controller/scenarios/manipulation.toml)
 #   scripts/run-sim.sh --profile ideal      perfect sensors and actuators (default: realistic,
 #                                           the real robot's sensor and actuator models)
 #   scripts/run-sim.sh --seed N             the realistic profile's randomisation (default 1)
 #   scripts/run-sim.sh --scene cube         a cube on a table in front of the robot (default:
-#                                           flat, the floor only)
+#                                           the scenario's `scene`, else flat, the floor only)
+#   scripts/run-sim.sh --snapshot-at T      a picture of the robot at T s into DIR/snapshot.png
+#                                           (default: the scenario's `snapshot_at`, else none)
 #   scripts/run-sim.sh --out DIR            where to write (default: target/run-sim/<date-time>)
 # Sets up and builds what is missing first. Writes DIR/run.lcmlog (every message of the run, in
 # the official LCM log format: lcm-logplayer and lcm-spy read it), DIR/summary.md and
@@ -21,7 +25,8 @@ scenario=controller/scenarios/default.toml
 config=controller/config/sim.toml
 profile=realistic
 seed=1
-scene=flat
+scene=""
+snapshot_at=""
 out=""
 while [ "$#" -gt 0 ]; do
   case "$1" in
@@ -32,13 +37,32 @@ while [ "$#" -gt 0 ]; do
     --profile) profile="$2"; shift ;;
     --seed) seed="$2"; shift ;;
     --scene) scene="$2"; shift ;;
+    --snapshot-at) snapshot_at="$2"; shift ;;
     --out) out="$2"; shift ;;
-    -h|--help) sed -n '2,14p' "$0" | sed 's/^# \{0,1\}//'; exit 0 ;;
+    -h|--help) awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; exit 0 ;;
     *) echo "run-sim: unknown argument $1 (try --help)" >&2; exit 2 ;;
   esac
   shift
 done
-[ -f "$scenario" ] || { echo "run-sim: no scenario file $scenario" >&2; exit 2; }
+# A name without a path is one of the shipped scenarios.
+if [ ! -f "$scenario" ] && [[ "$scenario" != */* ]] && [ -f "controller/scenarios/${scenario%.toml}.toml" ]; then
+  scenario="controller/scenarios/${scenario%.toml}.toml"
+fi
+[ -f "$scenario" ] || { echo "run-sim: no scenario file $scenario (nor controller/scenarios/$scenario.toml)" >&2; exit 2; }
+# top_key KEY: the value of a top-level KEY of the scenario (before its first [[step]]), quotes
+# and comments stripped; empty if it has none.
+top_key() {
+  awk -v key="$1" '
+    /^[[:space:]]*\[/ { exit }
+    $0 ~ "^[[:space:]]*" key "[[:space:]]*=" {
+      sub(/^[^=]*=[[:space:]]*/, ""); sub(/[[:space:]]*#.*$/, ""); gsub(/"/, ""); print; exit
+    }' "$scenario"
+}
+# The scenario's scene and picture time, unless the command line says otherwise.
+scene="${scene:-$(top_key scene)}"
+scene="${scene:-flat}"
+snapshot_at="${snapshot_at:-$(top_key snapshot_at)}"
+[ -z "$snapshot_at" ] || [[ "$snapshot_at" =~ ^[0-9]+(\.[0-9]+)?$ ]] || { echo "run-sim: --snapshot-at is a time in seconds, not $snapshot_at" >&2; exit 2; }
 [ -f "$config" ] || { echo "run-sim: no configuration file $config" >&2; exit 2; }
 case "$profile" in ideal|realistic) ;; *) echo "run-sim: --profile is ideal or realistic, not $profile" >&2; exit 2 ;; esac
 [[ "$seed" =~ ^[0-9]+$ ]] || { echo "run-sim: --seed is a whole number, not $seed" >&2; exit 2; }
@@ -52,10 +76,10 @@ out="${out:-target/run-sim/$(date +%Y%m%d-%H%M%S)}"
 mkdir -p "$out"
 # The scenario's last step plus two seconds to show where it ends.
 duration=$(awk -F= '/^[[:space:]]*at[[:space:]]*=/ { gsub(/[[:space:]]/, "", $2); t = $2 } END { print t + 2 }' "$scenario")
-echo "[run-sim] scenario $scenario ($duration s simulated, ${pacing#--}, sim profile $profile, seed $seed, scene $scene); output in $out"
+echo "[run-sim] scenario $scenario ($duration s simulated, ${pacing#--}, sim profile $profile, seed $seed, scene $scene${snapshot_at:+, snapshot at $snapshot_at s}); output in $out"
 
 export RUN_OUT="$out" RUN_PACING="$pacing" RUN_SCENARIO="$scenario" RUN_CONFIG="$config" RUN_DURATION="$duration"
-export RUN_PROFILE="$profile" RUN_SEED="$seed" RUN_SCENE="$scene"
+export RUN_PROFILE="$profile" RUN_SEED="$seed" RUN_SCENE="$scene" RUN_SNAPSHOT_AT="$snapshot_at"
 start=$(date +%s%N)
 # Inside: the logger and the controller in the background, the simulation in the foreground;
 # then the controller (SIGTERM) and the logger (SIGINT) are stopped, in that order so that the
@@ -76,8 +100,10 @@ scripts/netns.sh bash -c '
   controller=$!
   sleep 0.5
   sim=0
+  picture=()
+  [ -z "$RUN_SNAPSHOT_AT" ] || picture=(--snapshot-at "$RUN_SNAPSHOT_AT" "$RUN_OUT/snapshot.png")
   target/release/locoman-sim "$RUN_PACING" --duration "$RUN_DURATION" --lcm-url "$url" \
-    --profile "$RUN_PROFILE" --seed "$RUN_SEED" --scene "$RUN_SCENE" \
+    --profile "$RUN_PROFILE" --seed "$RUN_SEED" --scene "$RUN_SCENE" "${picture[@]}" \
     2> "$RUN_OUT/sim.log" || sim=$?
   # stop PID SIGNAL: sends the signal (the process may have ended already) and returns its
   # exit status.
@@ -108,4 +134,4 @@ done
 wall_ms=$(( ($(date +%s%N) - start) / 1000000 ))
 echo "[run-sim] simulated $duration s in $((wall_ms / 1000)).$(printf %03d $((wall_ms % 1000))) s of wall time"
 target/release/locoman-report "$out/run.lcmlog" --out "$out" --title "$(basename "$scenario" .toml)"
-echo "[run-sim] done: $out (summary.md, *.png, run.lcmlog)"
+echo "[run-sim] done: $out (summary.md, *.png, run.lcmlog${snapshot_at:+, snapshot.png})"

@@ -19,6 +19,14 @@
 //! torso_offset = [0, 0, 0, 0, 0, 0]   # x, y, z m, roll, pitch, yaw rad (default zeros)
 //! ```
 //!
+//! Two keys before the steps are for `scripts/run-sim.sh`, which runs a scenario in MuJoCo; the
+//! controller and the teleop do not use them:
+//!
+//! ```toml
+//! scene = "cube"        # the simulation scene it is written for (locoman-sim --scene)
+//! snapshot_at = 24.0    # s: a moment worth a picture (locoman-sim --snapshot-at)
+//! ```
+//!
 //! A step's `velocity`, `torso_offset`, `side` and `gripper` stay in force until a later step
 //! changes them. An `ee_delta` is an increment, sent once with its step:
 //!
@@ -67,6 +75,10 @@ pub enum ScenarioError {
 struct File {
     #[serde(default)]
     title: Option<String>,
+    #[serde(default)]
+    scene: Option<String>,
+    #[serde(default)]
+    snapshot_at: Option<f64>,
     step: Vec<StepText>,
 }
 
@@ -117,6 +129,11 @@ pub struct Step {
 #[derive(Debug, Clone)]
 pub struct Scenario {
     pub title: String,
+    /// The simulation scene the scenario is written for (`scene`: a lowercase name such as
+    /// `flat` or `cube`, which `locoman-sim --scene` checks), if it says.
+    pub scene: Option<String>,
+    /// A time worth a picture, s (`snapshot_at`), if it says.
+    pub snapshot_at: Option<f64>,
     pub steps: Vec<Step>,
     next: usize,
     start_utime: Option<i64>,
@@ -150,6 +167,22 @@ impl Scenario {
             index,
             message,
         };
+        let top = |message: String| ScenarioError::Parse {
+            source_name: source_name.to_owned(),
+            message,
+        };
+        if let Some(scene) = &file.scene {
+            if scene.is_empty() || !scene.chars().all(|c| c.is_ascii_lowercase() || c == '_') {
+                return Err(top(format!(
+                    "`scene` = {scene:?} must be a scene's name (lowercase letters and _)"
+                )));
+            }
+        }
+        if let Some(t) = file.snapshot_at {
+            if !t.is_finite() || t < 0.0 {
+                return Err(top(format!("`snapshot_at` = {t} must be a time ≥ 0 s")));
+            }
+        }
         let mut steps = Vec::with_capacity(file.step.len());
         let mut velocity = [0.0; 3];
         let mut offset = [0.0; 6];
@@ -214,6 +247,8 @@ impl Scenario {
         }
         Ok(Scenario {
             title: file.title.unwrap_or_else(|| source_name.to_owned()),
+            scene: file.scene,
+            snapshot_at: file.snapshot_at,
             steps,
             next: 0,
             start_utime: None,
@@ -305,6 +340,8 @@ mod tests {
             ),
             ("[[step]]\nat = -1", "≥ 0"),
             ("[[step]]\nat = 0\nspeed = 1", "speed"),
+            ("scene = \"Cube!\"\n[[step]]\nat = 0", "`scene` = \"Cube!\""),
+            ("snapshot_at = -2\n[[step]]\nat = 0", "`snapshot_at` = -2"),
         ] {
             let e = Scenario::from_toml_str(text, "bad.toml")
                 .unwrap_err()
@@ -334,9 +371,33 @@ mod tests {
                 "single-gripper",
                 include_str!("../../controller/scenarios/single-gripper.toml"),
             ),
+            (
+                "loco-manipulation",
+                include_str!("../../controller/scenarios/loco-manipulation.toml"),
+            ),
+            (
+                "refusals",
+                include_str!("../../controller/scenarios/refusals.toml"),
+            ),
+            (
+                "manipulation",
+                include_str!("../../controller/scenarios/manipulation.toml"),
+            ),
         ] {
             let s = Scenario::from_toml_str(text, name).unwrap();
             assert!(s.duration() > 5.0, "{name}");
         }
+    }
+
+    #[test]
+    fn the_manipulation_tour_names_its_scene_and_a_moment_inside_it() {
+        let text = include_str!("../../controller/scenarios/manipulation.toml");
+        let s = Scenario::from_toml_str(text, "manipulation").unwrap();
+        assert_eq!(s.scene.as_deref(), Some("cube"));
+        let t = s.snapshot_at.expect("snapshot_at");
+        assert!(t > 0.0 && t < s.duration(), "{t}");
+        let plain = include_str!("../../controller/scenarios/default.toml");
+        let d = Scenario::from_toml_str(plain, "default").unwrap();
+        assert_eq!((d.scene, d.snapshot_at), (None, None));
     }
 }

@@ -11,7 +11,9 @@
 //! - [`Env`]: where the official LCM tools of the project's `.venv` live.
 //! - [`stand`]: a scripted stand-up command stream for the simulation scenarios.
 //! - [`closed_loop`]: the robot side in MuJoCo, the controller and a log recorder in one test
-//!   process, for the controller's acceptance scenarios (over LCM, or in one thread).
+//!   process, for the controller's acceptance scenarios (over LCM, or in one thread, with an
+//!   operator callback beside the scenario).
+//! - [`grasp`]: an operator that grasps the cube scene's cube from what it sees in the truth.
 //! - [`timeline`]: a run's robot modes, controller states and commanded torques, from its log.
 //! - [`sweep`]: a scenario over many seeds of the realistic sim profile, with per-seed figures,
 //!   the worst, and recovery after a disturbance.
@@ -26,6 +28,7 @@ pub use lcm_values::{largest_value, random_value, size_fields, SizeField, SizeKi
 use serde_json::Value;
 
 pub mod closed_loop;
+pub mod grasp;
 pub mod stand;
 pub mod sweep;
 pub mod timeline;

@@ -1,32 +1,31 @@
 //! A grasp in closed loop: in the cube scene (`scene = "cube"`, the default cube on its table)
 //! under the realistic sim profile, the single-gripper mode (right) picks the cube up. The
-//! operator is [`GraspOperator`]: it looks at the cube and the gripper as a person beside the
-//! robot would (their poses in the simulator's truth) and drives the gripper with what the
-//! teleop sends, one-shot `ee_delta` increments of at most [`MAX_STEP`] and at most 20
-//! messages a second, and `gripper_command`. Each increment is a displacement measured on the
-//! truth (the gripper's goal minus where it is), which needs no frame alignment: the mode's
-//! world differs from the simulator's by the estimator's heading error, a fraction of a
-//! degree, which the operator's next look corrects. It waits for the gripper to settle before
-//! it looks again.
-//!
-//! The grasp: once in HOLD, open the gripper, turn it about the vertical so its jaws face the
-//! cube's sides, move it [`STANDOFF`] behind the cube along its pointing axis, slide it on
-//! (the cube's centre between the jaws, nearer the moving finger by [`TOWARD_FINGER`]), close,
-//! lift until the cube is [`LIFT`] above where it rested, hold [`HOLD_S`].
+//! operator is [`GraspOperator`] (`locoman_tests::grasp`): it looks at the cube and the
+//! gripper as a person beside the robot would (their poses in the simulator's truth) and
+//! drives the gripper with what the teleop sends, one-shot `ee_delta` increments of at most
+//! 5 cm, at most 20 messages a second, and `gripper_command`: it opens the gripper, turns it
+//! so the jaws face the cube's sides, moves it behind the cube, slides it on, closes, lifts
+//! until the cube is 10 cm above where it rested and holds it 5 s.
 //!
 //! Figures against the truth, per seed (`LOCOMAN_SEEDS`, 5 by default): the cube's rise over
 //! the hold (lowest and highest), the cube–gripper distance through the hold (largest, and
-//! how much it changed: the cube slipping in the hand), the trunk's lowest height, damping,
-//! the increments sent and refused (each refusal's `controller_status_t.last_error` is
-//! printed), and how long the approach and the whole grasp took.
+//! how much it changed: the cube slipping in the hand), how far the cube is tipped in the
+//! hand, the trunk's lowest height, damping, the increments sent and refused (each refusal's
+//! `controller_status_t.last_error` is printed), and how long the approach and the whole grasp
+//! took.
+//!
+//! Also: the operator's runs repeat byte for byte, and the shipped tour of the modes
+//! (`controller/scenarios/manipulation.toml`, its grasp scripted from this operator for seed
+//! 1) grasps, holds and puts back the cube.
 
 use std::path::Path;
 
 use locoman_tests::closed_loop::{assert_same_streams, deterministic_streams, ClosedLoop};
+use locoman_tests::grasp::{cube_index, GraspOperator, Phase};
 use locoman_tests::sweep::{seeds_or, Figures};
 use locoman_types::channels;
-use locoman_types::locoman::{controller_status_t, sim_truth_t, user_command_t};
-use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use locoman_types::locoman::{controller_status_t, sim_truth_t};
+use nalgebra::Vector3;
 
 const URL: &str = "udpm://239.255.76.67:7667?ttl=0";
 
@@ -36,275 +35,6 @@ const SCENARIO: &str = "[[step]]\nat = 0\nmode = \"stance\"\n\
 /// Simulated time of a run, s: HOLD from about 6.8 s, the grasp and the hold end by about 17 s.
 const DURATION_S: f64 = 20.0;
 
-/// Largest increment the operator sends in one message, m.
-pub const MAX_STEP: f64 = 0.05;
-/// Least time between two messages, s (20 Hz, the teleop's rate).
-pub const MESSAGE_PERIOD: f64 = 0.05;
-/// How far behind the cube, along the gripper's axis, the approach stops, m: the jaws' tips
-/// (2 cm beyond the gripper frame) 1.5 cm short of the cube's near face.
-pub const STANDOFF: f64 = 0.05;
-/// Where the cube's centre goes in the gripper frame, across the jaws (+y, toward the moving
-/// finger), m: the open gripper's gap at the cube's near face is 35 mm for a 30 mm cube, with
-/// the fixed jaw's inner face 15 mm from the centre on the other side.
-pub const TOWARD_FINGER: f64 = 0.0025;
-/// How far above the cube's centre the gripper frame grasps, m: the jaws' lower edges clear
-/// the table by 7 mm rather than 2.
-pub const ABOVE_CENTRE: f64 = 0.005;
-/// The lift, m, and the hold, s.
-pub const LIFT: f64 = 0.10;
-pub const HOLD_S: f64 = 5.0;
-
-/// Where the operator is in the grasp.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Phase {
-    /// Until the mode is in HOLD.
-    Waiting,
-    /// The gripper opens.
-    Open,
-    /// A turn about the vertical, the jaws parallel to the cube's sides.
-    Align,
-    /// To [`STANDOFF`] behind the cube.
-    Approach,
-    /// Onto it.
-    Insert,
-    /// The gripper closes.
-    Close,
-    /// Up, until the cube is [`LIFT`] above where it rested.
-    Lift,
-    /// Still, for [`HOLD_S`].
-    Hold,
-    Done,
-    /// A phase took longer than [`PHASE_TIMEOUT`].
-    Failed,
-}
-
-/// Longest a phase may take, s.
-pub const PHASE_TIMEOUT: f64 = 8.0;
-
-fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
-    UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
-}
-
-/// The cube's index among the truth's objects.
-fn cube_index(t: &sim_truth_t) -> Option<usize> {
-    t.object_names.iter().position(|n| n == "cube")
-}
-
-/// A person at the robot's side with the teleop: looks at the truth, sends increments.
-#[derive(Debug)]
-pub struct GraspOperator {
-    pub phase: Phase,
-    phase_since: f64,
-    last_message: f64,
-    last_increment: f64,
-    /// The gripper where it was at the last look, and its speed since, m/s.
-    last_seen: Option<Vector3<f64>>,
-    speed: f64,
-    seq: i64,
-    /// The opening asked, 0 closed .. 1 open.
-    opening: f64,
-    /// Where the cube rested when HOLD began.
-    pub rest: Option<Vector3<f64>>,
-    /// When each phase began, s.
-    pub phases: Vec<(f64, Phase)>,
-    /// Increments sent.
-    pub increments: usize,
-    /// Every change of `last_error` after an increment, with its time.
-    pub refusals: Vec<(f64, String)>,
-    last_error: String,
-    /// The hold's window, s.
-    pub hold: Option<(f64, f64)>,
-}
-
-impl Default for GraspOperator {
-    fn default() -> Self {
-        GraspOperator {
-            phase: Phase::Waiting,
-            phase_since: 0.0,
-            last_message: f64::NEG_INFINITY,
-            last_increment: f64::NEG_INFINITY,
-            last_seen: None,
-            speed: f64::INFINITY,
-            seq: 0,
-            opening: 0.0,
-            rest: None,
-            phases: Vec::new(),
-            increments: 0,
-            refusals: Vec::new(),
-            last_error: String::new(),
-            hold: None,
-        }
-    }
-}
-
-impl GraspOperator {
-    fn enter(&mut self, phase: Phase, t: f64) {
-        self.phase = phase;
-        self.phase_since = t;
-        self.phases.push((t, phase));
-    }
-
-    /// When `phase` began, s.
-    pub fn began(&self, phase: Phase) -> Option<f64> {
-        self.phases.iter().find(|p| p.1 == phase).map(|p| p.0)
-    }
-
-    fn message(&mut self, t: f64, delta: [f64; 6]) -> user_command_t {
-        self.seq += 1;
-        self.last_message = t;
-        if delta != [0.0; 6] {
-            self.increments += 1;
-            self.last_increment = t;
-        }
-        user_command_t {
-            seq: self.seq,
-            mode_request: user_command_t::MODE_NONE,
-            side: user_command_t::SIDE_RIGHT,
-            ee_delta: [delta, [0.0; 6]],
-            gripper_command: [self.opening, 0.0],
-            ..Default::default()
-        }
-    }
-
-    /// Settled: still for a look and a quarter of a second since the last increment.
-    fn settled(&self, t: f64) -> bool {
-        self.speed < 0.005 && t - self.last_increment >= 0.25
-    }
-
-    /// An increment toward `goal` (m, truth) from `at`, or `None` within `tolerance`.
-    fn toward(goal: Vector3<f64>, at: Vector3<f64>, tolerance: f64) -> Option<[f64; 6]> {
-        let e = goal - at;
-        let n = e.norm();
-        if n < tolerance {
-            return None;
-        }
-        let d = e * (MAX_STEP / n).min(1.0);
-        Some([d.x, d.y, d.z, 0.0, 0.0, 0.0])
-    }
-
-    /// One look at the robot: what to send, if anything.
-    pub fn step(
-        &mut self,
-        truth: &sim_truth_t,
-        status: &controller_status_t,
-    ) -> Option<user_command_t> {
-        let t = truth.utime as f64 * 1e-6;
-        if status.last_error != self.last_error {
-            self.last_error.clone_from(&status.last_error);
-            if !status.last_error.is_empty() && self.increments > 0 {
-                self.refusals.push((t, status.last_error.clone()));
-            }
-        }
-        if t - self.last_message < MESSAGE_PERIOD - 1e-9 {
-            return None;
-        }
-        let k = cube_index(truth)?;
-        let cube = Vector3::from(truth.object_position[k]);
-        let gripper = Vector3::from(truth.gripper_position[0]);
-        let gripper_rot = quat(truth.gripper_orientation[0]);
-        // The look: the gripper's speed since the last one (every message period).
-        if let Some(p) = self.last_seen {
-            self.speed = (gripper - p).norm() / (t - self.last_message).max(MESSAGE_PERIOD);
-        }
-        self.last_seen = Some(gripper);
-        self.last_message = t;
-        if !matches!(self.phase, Phase::Waiting | Phase::Done | Phase::Failed)
-            && t - self.phase_since > PHASE_TIMEOUT
-        {
-            self.enter(Phase::Failed, t);
-        }
-        let axis = gripper_rot * Vector3::z();
-        let across = gripper_rot * Vector3::y();
-        // The gripper frame where it holds the cube.
-        let grasp = cube - TOWARD_FINGER * across + ABOVE_CENTRE * Vector3::z();
-        match self.phase {
-            Phase::Waiting => {
-                let hold = status.fsm_state == controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION
-                    && status.target_state == status.fsm_state
-                    && status.transition_progress >= 1.0;
-                if hold {
-                    self.rest = Some(cube);
-                    self.opening = 1.0;
-                    self.enter(Phase::Open, t);
-                    return Some(self.message(t, [0.0; 6]));
-                }
-                None
-            }
-            Phase::Open => {
-                if truth.gripper_opening[0] > 0.65 && self.settled(t) {
-                    self.enter(Phase::Align, t);
-                }
-                None
-            }
-            Phase::Align => {
-                if !self.settled(t) {
-                    return None;
-                }
-                // The jaws' heading against the cube's: a cube looks the same every quarter turn.
-                let cube_x = quat(truth.object_orientation[k]) * Vector3::x();
-                let quarter = std::f64::consts::FRAC_PI_2;
-                let turn = cube_x.y.atan2(cube_x.x) - axis.y.atan2(axis.x);
-                let turn = turn - quarter * (turn / quarter).round();
-                if turn.abs() < 1f64.to_radians() {
-                    self.enter(Phase::Approach, t);
-                    return None;
-                }
-                Some(self.message(t, [0.0, 0.0, 0.0, 0.0, 0.0, turn]))
-            }
-            Phase::Approach | Phase::Insert => {
-                if !self.settled(t) {
-                    return None;
-                }
-                let (goal, tolerance) = if self.phase == Phase::Approach {
-                    (grasp - STANDOFF * axis, 0.003)
-                } else {
-                    (grasp, 0.0015)
-                };
-                match Self::toward(goal, gripper, tolerance) {
-                    Some(d) => Some(self.message(t, d)),
-                    None => {
-                        let next = if self.phase == Phase::Approach {
-                            Phase::Insert
-                        } else {
-                            self.opening = 0.0;
-                            Phase::Close
-                        };
-                        self.enter(next, t);
-                        (next == Phase::Close).then(|| self.message(t, [0.0; 6]))
-                    }
-                }
-            }
-            Phase::Close => {
-                if t - self.phase_since >= 1.0 {
-                    self.enter(Phase::Lift, t);
-                }
-                None
-            }
-            Phase::Lift => {
-                if !self.settled(t) {
-                    return None;
-                }
-                let rest = self.rest.expect("the rest of the cube");
-                let rise = rest.z + LIFT - cube.z;
-                if rise.abs() < 0.002 {
-                    self.enter(Phase::Hold, t);
-                    self.hold = Some((t, t + HOLD_S));
-                    return None;
-                }
-                let dz = rise.clamp(-MAX_STEP, MAX_STEP);
-                Some(self.message(t, [0.0, 0.0, dz, 0.0, 0.0, 0.0]))
-            }
-            Phase::Hold => {
-                if t - self.phase_since >= HOLD_S {
-                    self.enter(Phase::Done, t);
-                }
-                None
-            }
-            Phase::Done | Phase::Failed => None,
-        }
-    }
-}
-
 /// What the log says about a grasp, from the truth.
 #[derive(Debug, Default)]
 struct Measured {
@@ -313,9 +43,22 @@ struct Measured {
     /// The cube–gripper distance over the hold, largest and its spread, m.
     distance_max: f64,
     distance_spread: f64,
+    /// The cube's largest tilt (from upright, any quarter turn) over the hold, degrees.
+    tilt_deg: f64,
     /// The trunk's lowest height from HOLD on, m.
     lowest_trunk: f64,
     damped: bool,
+}
+
+/// How far a cube of orientation `q` (w, x, y, z) is tipped from resting on a face, degrees:
+/// the angle between the world's vertical and the nearest of the cube's axes.
+fn tilt_deg(q: [f64; 4]) -> f64 {
+    let r = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+        q[0], q[1], q[2], q[3],
+    ));
+    let up = r.inverse() * Vector3::z();
+    let nearest = up.x.abs().max(up.y.abs()).max(up.z.abs());
+    nearest.clamp(-1.0, 1.0).acos().to_degrees()
 }
 
 /// The figures of a run whose HOLD began at `hold_began` (s), the cube resting at `rest`, held
@@ -343,6 +86,7 @@ fn measure(log: &Path, rest: Vector3<f64>, hold_began: f64, hold: (f64, f64)) ->
                 let cube = Vector3::from(t.object_position[k]);
                 let rise = cube.z - rest.z;
                 m.rise = (m.rise.0.min(rise), m.rise.1.max(rise));
+                m.tilt_deg = m.tilt_deg.max(tilt_deg(t.object_orientation[k]));
                 let d = (cube - Vector3::from(t.gripper_position[0])).norm();
                 dmin = dmin.min(d);
                 dmax = dmax.max(d);
@@ -370,6 +114,7 @@ fn the_right_gripper_grasps_the_cube_lifts_it_10_cm_and_holds_it_5_s() {
             ("highest rise in the hold", "m"),
             ("cube-gripper distance", "m"),
             ("cube-gripper distance spread", "m"),
+            ("cube tilt", "°"),
             ("lowest trunk height from HOLD", "m"),
             ("increments", ""),
             ("refusals", ""),
@@ -413,6 +158,7 @@ fn the_right_gripper_grasps_the_cube_lifts_it_10_cm_and_holds_it_5_s() {
                 if held { m.rise.1 } else { nan },
                 if held { m.distance_max } else { nan },
                 if held { m.distance_spread } else { nan },
+                if held { m.tilt_deg } else { nan },
                 m.lowest_trunk,
                 op.increments as f64,
                 op.refusals.len() as f64,
@@ -432,6 +178,8 @@ fn the_right_gripper_grasps_the_cube_lifts_it_10_cm_and_holds_it_5_s() {
     f.at_most("highest rise in the hold", 0.103);
     f.at_most("cube-gripper distance", 0.008);
     f.at_most("cube-gripper distance spread", 0.0005);
+    // Tipped by the squeeze (locoman_tests::grasp): 11.2 … 12.7° over seeds 1-5.
+    f.at_most("cube tilt", 14.0);
     f.at_least("lowest trunk height from HOLD", 0.29);
     f.at_most("refusals", 0.0);
 }
@@ -458,4 +206,137 @@ fn runs_with_an_operator_repeat_byte_for_byte() {
     let users = a[channels::USER].len();
     assert!(users > 3, "{users} operator messages");
     assert_same_streams(&a, &streams("second"), "second run with the operator");
+}
+
+/// The shipped tour of the modes (`controller/scenarios/manipulation.toml`, seed 1, the cube
+/// scene) replays its operator's grasp: the modes in order and back to stance, the cube held
+/// 10 cm up through the hold (the middle of which is the scenario's `snapshot_at`), put back
+/// on its table and let go, then 3 m of loco-manipulation.
+#[test]
+fn the_manipulation_tour_grasps_holds_and_puts_back_the_cube() {
+    use locoman_operator::scenario::Scenario;
+    use locoman_tests::grasp::HOLD_S;
+
+    let text = include_str!("../../controller/scenarios/manipulation.toml");
+    let scenario = Scenario::from_toml_str(text, "manipulation.toml").unwrap();
+    let middle = scenario.snapshot_at.expect("snapshot_at");
+    let hold = (middle - HOLD_S / 2.0 + 0.1, middle + HOLD_S / 2.0 - 0.1);
+    let mut f = Figures::new(
+        "manipulation-tour",
+        &[
+            ("modes in order", ""),
+            ("damped", ""),
+            ("lowest rise in the hold", "m"),
+            ("highest rise in the hold", "m"),
+            ("cube-gripper distance in the hold", "m"),
+            ("cube put back: height", "m"),
+            ("cube put back: moved", "m"),
+            ("gripper from the cube at the end", "m"),
+            ("distance trotted", "m"),
+        ],
+    );
+    let seed = 1;
+    let o = f.run(seed, |sim, log| {
+        let mut run = ClosedLoop::new(URL, text, scenario.duration(), log);
+        run.sim = locoman_sim::SimConfig {
+            scene: locoman_sim::Scene::Cube,
+            ..sim
+        };
+        run
+    });
+    let mut r = lcm::log::Reader::open(&o.log).expect("log");
+    let mut modes: Vec<(f64, i8)> = Vec::new();
+    let mut cube = Vec::new();
+    let mut trunk = Vec::new();
+    while let Some(ev) = r.read_event().expect("log event") {
+        match ev.channel.as_str() {
+            channels::STATUS => {
+                let s: controller_status_t = ev.decode().expect("status");
+                if modes.last().is_none_or(|m| m.1 != s.fsm_state) {
+                    modes.push((s.utime as f64 * 1e-6, s.fsm_state));
+                }
+            }
+            channels::SIM_TRUTH => {
+                let t: sim_truth_t = ev.decode().expect("truth");
+                let s = t.utime as f64 * 1e-6;
+                let k = cube_index(&t).expect("the cube");
+                cube.push((
+                    s,
+                    Vector3::from(t.object_position[k]),
+                    Vector3::from(t.gripper_position[0]),
+                ));
+                trunk.push((s, Vector3::from(t.position)));
+            }
+            _ => {}
+        }
+    }
+    for (t, m) in &modes {
+        println!("  {t:7.3} s {}", locoman_types::modes::FsmId::name_of(*m));
+    }
+    use controller_status_t as c;
+    let order: Vec<i8> = modes
+        .iter()
+        .map(|m| m.1)
+        .filter(|&m| m != c::FSM_PASSIVE && m != c::FSM_STAND_UP)
+        .collect();
+    let in_order = order
+        == [
+            c::FSM_STANCE,
+            c::FSM_SINGLE_FOOT_MANIPULATION,
+            c::FSM_STANCE,
+            c::FSM_SINGLE_GRIPPER_MANIPULATION,
+            c::FSM_STANCE,
+            c::FSM_LOCO_MANIPULATION,
+            c::FSM_STANCE,
+        ];
+    let damped = modes.iter().any(|m| m.1 == c::FSM_DAMPING);
+    // The cube at rest, standing: at 2 s.
+    let rest = cube.iter().find(|x| x.0 >= 2.0).expect("truth").1;
+    let (mut lo, mut hi, mut far) = (f64::INFINITY, f64::NEG_INFINITY, 0.0_f64);
+    for (_, p, g) in cube.iter().filter(|x| x.0 >= hold.0 && x.0 <= hold.1) {
+        lo = lo.min(p.z - rest.z);
+        hi = hi.max(p.z - rest.z);
+        far = far.max((p - g).norm());
+    }
+    let (_, end_cube, end_gripper) = cube.last().expect("truth");
+    let span = |fsm: i8| {
+        let i = modes.iter().position(|m| m.1 == fsm).expect("the mode");
+        (modes[i].0, modes.get(i + 1).map_or(f64::INFINITY, |m| m.0))
+    };
+    let (loco_from, loco_to) = span(c::FSM_LOCO_MANIPULATION);
+    let at = |t: f64| {
+        trunk
+            .iter()
+            .find(|x| x.0 >= t)
+            .unwrap_or(&trunk[trunk.len() - 1])
+            .1
+    };
+    let trotted = (at(loco_to) - at(loco_from)).xy().norm();
+    f.push(
+        seed,
+        &[
+            f64::from(u8::from(in_order)),
+            f64::from(u8::from(damped)),
+            lo,
+            hi,
+            far,
+            end_cube.z - rest.z,
+            (end_cube - rest).xy().norm(),
+            (end_cube - end_gripper).norm(),
+            trotted,
+        ],
+    );
+    f.print();
+    // Measured: the rise 100.0 … 101.1 mm, the cube 6.1 mm from the gripper frame, back flat
+    // on its table 6.1 mm from where it rested, the gripper 0.36 m from it at the end; 3.20 m
+    // trotted.
+    f.at_least("modes in order", 1.0);
+    f.at_most("damped", 0.0);
+    f.at_least("lowest rise in the hold", 0.099);
+    f.at_most("highest rise in the hold", 0.103);
+    f.at_most("cube-gripper distance in the hold", 0.008);
+    f.abs_at_most("cube put back: height", 0.001);
+    f.at_most("cube put back: moved", 0.01);
+    f.at_least("gripper from the cube at the end", 0.1);
+    f.at_least("distance trotted", 3.0);
 }
