@@ -544,6 +544,19 @@ fn figures(report: &Report, t_start: f64, t_end: f64) -> Vec<Figure> {
     vec![velocity, height, attitude, foot_forces, modes]
 }
 
+/// Whether an FSM state's end effector has a position task (single foot, single gripper, and
+/// bimanual's grippers).
+fn has_effector_task(state: i8) -> bool {
+    matches!(
+        FsmId::from_code(state),
+        Some(
+            FsmId::SingleFootManipulation
+                | FsmId::SingleGripperManipulation
+                | FsmId::BimanualManipulation
+        )
+    )
+}
+
 /// Whether an FSM state is a manipulation mode.
 fn is_manipulation(state: i8) -> bool {
     matches!(
@@ -566,16 +579,25 @@ pub(crate) struct EffectorTrack {
     pub truth: Vec<(f64, Vector3<f64>)>,
 }
 
-/// The end effectors of every manipulation segment with a position task (single foot, single
-/// gripper; loco-manipulation holds an orientation only). A mode's targets are in its
-/// estimator's world, fixed through the segment: it is tied to the simulator's by the pose of
-/// the estimate and of the truth at the segment's first kinematic estimate (where that
-/// estimator restarts, in the Kalman filter's world at the filter's pose), else at its first
-/// estimate, and every target is carried by that one rigid transform.
+/// Longest gap between two targets of one task that still counts as one track, µs (a foot's
+/// task stops while its gripper's runs, and resumes for the foot's return).
+const TRACK_GAP_US: i64 = 100_000;
+
+/// The end effectors of every single-foot or single-gripper segment (loco-manipulation's end
+/// effector holds an orientation; the position tasks of its trot are swing feet), one track per
+/// stretch of time its position task runs. A mode's targets are in its estimator's world,
+/// fixed through the segment: it is tied to the simulator's by the pose of the estimate and of
+/// the truth at the segment's first kinematic estimate (where that estimator restarts, in the
+/// Kalman filter's world at the filter's pose), else at its first estimate, and every target is
+/// carried by that one rigid transform.
 pub(crate) fn effector_tracks(report: &Report) -> Vec<EffectorTrack> {
     let d = &report.data;
     let mut tracks = Vec::new();
-    for seg in report.segments.iter().filter(|g| is_manipulation(g.state)) {
+    for seg in report
+        .segments
+        .iter()
+        .filter(|g| has_effector_task(g.state))
+    {
         let span = Span::new(us(seg.start_s), us(seg.end_s));
         let targets = window(&d.effector_targets, span, |x| x.t_us);
         if targets.is_empty() {
@@ -605,21 +627,28 @@ pub(crate) fn effector_tracks(report: &Report) -> Vec<EffectorTrack> {
         }
         for effector in effectors {
             let mine: Vec<_> = targets.iter().filter(|t| t.effector == effector).collect();
-            let target = mine
-                .iter()
-                .map(|t| (s(t.t_us), (align * Point3::from(t.x)).coords))
-                .collect();
-            // The truth while the task runs (a foot's task ends where its gripper's begins).
-            let runs = Span::new(mine[0].t_us, mine[mine.len() - 1].t_us);
-            let truth = window(&d.truth, runs, |x| x.t_us)
-                .iter()
-                .map(|x| (s(x.t_us), effector.position(x)))
-                .collect();
-            tracks.push(EffectorTrack {
-                effector,
-                target,
-                truth,
-            });
+            let mut start = 0;
+            for k in 1..=mine.len() {
+                if k < mine.len() && mine[k].t_us - mine[k - 1].t_us <= TRACK_GAP_US {
+                    continue;
+                }
+                let run = &mine[start..k];
+                start = k;
+                let target = run
+                    .iter()
+                    .map(|t| (s(t.t_us), (align * Point3::from(t.x)).coords))
+                    .collect();
+                let runs = Span::new(run[0].t_us, run[run.len() - 1].t_us);
+                let truth = window(&d.truth, runs, |x| x.t_us)
+                    .iter()
+                    .map(|x| (s(x.t_us), effector.position(x)))
+                    .collect();
+                tracks.push(EffectorTrack {
+                    effector,
+                    target,
+                    truth,
+                });
+            }
         }
     }
     tracks
@@ -640,6 +669,18 @@ fn manipulation_figures(report: &Report) -> Vec<Figure> {
     };
     let x = (first.0 - 0.5)..(last.1 + 0.5).max(first.0 + 0.5);
     let tracks = effector_tracks(report);
+    // The end effectors' time, where there is one.
+    let track_times = tracks
+        .iter()
+        .flat_map(|t| [t.target.first(), t.target.last()])
+        .flatten()
+        .map(|p| p.0);
+    let ee_x = match track_times.fold(None, |r: Option<(f64, f64)>, t| {
+        Some(r.map_or((t, t), |(a, b)| (a.min(t), b.max(t))))
+    }) {
+        Some((a, b)) => (a - 0.5)..(b + 0.5),
+        None => x.clone(),
+    };
     // Truth and target colours of each end effector.
     let colours = |e: Effector| match e {
         Effector::Foot(Leg::FrontRight | Leg::RearRight) => (BLUE_, ORANGE),
@@ -687,7 +728,7 @@ fn manipulation_figures(report: &Report) -> Vec<Figure> {
         title: "End effectors of the manipulation modes (simulator world)",
         panel_height: 330,
         panels: vec![axis_panel(0, "x"), axis_panel(1, "y"), axis_panel(2, "z")],
-        x: Some(x.clone()),
+        x: Some(ee_x),
     };
     let t_end = x.end;
     let gripper_panel = |a: Arm| {
@@ -771,7 +812,8 @@ mod tests {
     /// The targets of a manipulation segment, in an estimator's world turned and moved against
     /// the truth's, land on the truth when carried by the pose of the estimate and the truth at
     /// the segment's first kinematic estimate (the Kalman estimates before it, in another
-    /// world, are not used).
+    /// world, are not used); a task that stops and resumes gives two tracks, the truth only
+    /// while the task runs.
     #[test]
     fn end_effector_targets_are_carried_into_the_truth_world_by_the_first_kinematic_estimate() {
         use lcm::log::Writer;
@@ -790,7 +832,7 @@ mod tests {
             UnitQuaternion::from_euler_angles(0.01, -0.02, 0.8),
         );
         let quat = |q: UnitQuaternion<f64>| [q.w, q.i, q.j, q.k];
-        for k in 0..40_i64 {
+        for k in 0..80_i64 {
             let t_us = 1_000_000 + 2_500 * k;
             let tf = k as f64 * 0.0025;
             // The trunk (truth) and its estimate in the estimator's world.
@@ -835,19 +877,27 @@ mod tests {
             };
             w.write_message(t_us, channels::ESTIMATE, &estimate)
                 .unwrap();
-            let names = ["FL_gripper_position", "torso_position", "FR_foot_position"];
+            // The foot's task stops for 125 ms (as while its gripper's runs).
+            let foot_task = !(15..65).contains(&k);
+            let mut names = vec!["FL_gripper_position", "torso_position"];
             let six = |p: Point3<f64>| [p.x, p.y, p.z, 0.0, 0.0, 0.0];
+            let mut x_des = vec![six(target), [9.0; 6]];
+            if foot_task {
+                names.push("FR_foot_position");
+                x_des.push(six(foot));
+            }
+            let n = names.len();
             let wbic = wbic_debug_t {
                 utime: t_us,
                 state_seq: k,
-                num_tasks: 3,
-                task_names: names.map(String::from).to_vec(),
-                task_dims: vec![3; 3],
-                x_des: vec![six(target), [9.0; 6], six(foot)],
-                x_act: vec![[0.0; 6]; 3],
-                xd_des: vec![[0.0; 6]; 3],
-                xd_act: vec![[0.0; 6]; 3],
-                xdd_cmd: vec![[0.0; 6]; 3],
+                num_tasks: n as i32,
+                task_names: names.into_iter().map(String::from).collect(),
+                task_dims: vec![3; n],
+                x_des,
+                x_act: vec![[0.0; 6]; n],
+                xd_des: vec![[0.0; 6]; n],
+                xd_act: vec![[0.0; 6]; n],
+                xdd_cmd: vec![[0.0; 6]; n],
                 ..Default::default()
             };
             w.write_message(t_us, channels::WBIC, &wbic).unwrap();
@@ -855,10 +905,14 @@ mod tests {
         w.flush().unwrap();
         let report = crate::analyze(&path, &crate::ReportOptions::default()).unwrap();
         let tracks = effector_tracks(&report);
-        let names: Vec<String> = tracks.iter().map(|t| t.effector.label()).collect();
-        assert_eq!(names, ["FL gripper", "FR foot"]);
+        let names: Vec<(String, usize)> = tracks
+            .iter()
+            .map(|t| (t.effector.label(), t.target.len()))
+            .collect();
+        let want = [("FL gripper", 80), ("FR foot", 15), ("FR foot", 15)];
+        assert_eq!(names, want.map(|(n, k)| (n.to_owned(), k)));
         for track in &tracks {
-            assert_eq!(track.target.len(), 40);
+            assert_eq!(track.truth.len(), track.target.len());
             let mut worst: f64 = 0.0;
             for (t, p) in &track.target {
                 let truth = track
