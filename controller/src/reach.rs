@@ -172,7 +172,7 @@ impl Reach {
         for _ in 0..MAX_ITERATIONS {
             let (err, ep, er) = self.error(e, target, &q);
             residual = ep.max(er * ANGULAR_LENGTH);
-            let sigma = self.sigma_min(e, &joints, n);
+            let sigma = self.sigma_min(&joints, n);
             if ep < POSITION_TOLERANCE && (n == 3 || er < ROTATION_TOLERANCE) {
                 for &j in &joints[..n] {
                     let (lo, hi) = (self.lower[j] + margin, self.upper[j] - margin);
@@ -264,8 +264,7 @@ impl Reach {
     }
 
     /// σ_min of the chain's (scaled) Jacobian at the last [`Self::error`].
-    fn sigma_min(&self, e: Effector, joints: &[usize; 6], n: usize) -> f64 {
-        let _ = e;
+    fn sigma_min(&self, joints: &[usize; 6], n: usize) -> f64 {
         let mut G = Matrix6::<f64>::zeros();
         for r in 0..n {
             for c in 0..n {

@@ -246,7 +246,6 @@ fn scenario_for(text: &str, left: bool) -> String {
 /// Ends of the holds: the times of the steps after each increment.
 fn hold_ends(scenario: &str) -> Vec<f64> {
     let mut at = Vec::new();
-    let mut last = 0.0;
     let mut after_delta = false;
     for line in scenario.lines() {
         if let Some(t) = line.strip_prefix("at = ") {
@@ -254,14 +253,12 @@ fn hold_ends(scenario: &str) -> Vec<f64> {
             if after_delta {
                 at.push(t);
             }
-            last = t;
             after_delta = false;
         }
         if line.starts_with("ee_delta") {
             after_delta = true;
         }
     }
-    let _ = last;
     at
 }
 
@@ -617,8 +614,8 @@ fn refused_requests_say_why_and_nothing_moves() {
         "foot moved at most {:.2} mm while its targets were refused",
         still * 1e3
     );
-    assert!(still < 0.002, "the foot moved {still} m");
-    // And the mode was left properly afterwards.
+    assert!(still < 0.001, "the foot moved {still} m"); // measured 0.45 mm
+                                                        // And the mode was left properly afterwards.
     assert_eq!(
         run.statuses.last().expect("statuses").1,
         controller_status_t::FSM_STANCE

@@ -12,8 +12,8 @@ use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::Vector3;
 
 use super::manipulation::{check_reach, in_box, Follower, ManipulationConfig, TargetRefusal};
-use super::three_legged::{Rezero, Stage, ThreeLegged};
-use super::{Drive, Mode, ModeHooks, Request, Stance, Step, TaskStack, TickContext, Traits};
+use super::three_legged::{Stage, ThreeLegged};
+use super::{Drive, Mode, ModeHooks, Request, Step, TaskStack, TickContext, Traits};
 use crate::estimation::EstimatorKind;
 use crate::reach::Effector;
 
@@ -101,16 +101,11 @@ impl SingleFoot {
 
 impl ModeHooks for SingleFoot {
     fn traits(&self) -> Traits {
-        let estimator = if self.legs.rezero == Rezero::NotYet {
-            EstimatorKind::Kalman
-        } else {
-            EstimatorKind::Kinematic
-        };
-        SingleFoot::traits_with(estimator)
+        SingleFoot::traits_with(self.legs.estimator())
     }
 
     fn restarts_estimator(&self) -> bool {
-        self.legs.rezero == Rezero::Pending
+        self.legs.restarts_estimator()
     }
 
     fn contact_plan(&self) -> [f64; 4] {
@@ -189,7 +184,6 @@ impl ModeHooks for SingleFoot {
 
     /// Stance once the exit is over.
     fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
-        self.legs.guard_command(ctx, cmd);
-        (self.legs.stage == Stage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
+        self.legs.finish(ctx, cmd)
     }
 }

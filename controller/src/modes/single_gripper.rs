@@ -16,8 +16,8 @@ use nalgebra::{Rotation3, Vector3};
 use super::manipulation::{
     check_reach, in_box, Follower, ManipulationConfig, RotationFollower, TargetRefusal,
 };
-use super::three_legged::{Rezero, Stage, ThreeLegged};
-use super::{Drive, Mode, ModeHooks, Request, Stance, Step, TaskStack, TickContext, Traits};
+use super::three_legged::{Stage, ThreeLegged};
+use super::{Drive, Mode, ModeHooks, Request, Step, TaskStack, TickContext, Traits};
 use crate::estimation::EstimatorKind;
 use crate::reach::Effector;
 
@@ -127,16 +127,11 @@ impl SingleGripper {
 
 impl ModeHooks for SingleGripper {
     fn traits(&self) -> Traits {
-        let estimator = if self.legs.rezero == Rezero::NotYet {
-            EstimatorKind::Kalman
-        } else {
-            EstimatorKind::Kinematic
-        };
-        SingleGripper::traits_with(estimator)
+        SingleGripper::traits_with(self.legs.estimator())
     }
 
     fn restarts_estimator(&self) -> bool {
-        self.legs.rezero == Rezero::Pending
+        self.legs.restarts_estimator()
     }
 
     fn contact_plan(&self) -> [f64; 4] {
@@ -242,7 +237,6 @@ impl ModeHooks for SingleGripper {
 
     /// Stance once the exit is over.
     fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
-        self.legs.guard_command(ctx, cmd);
-        (self.legs.stage == Stage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
+        self.legs.finish(ctx, cmd)
     }
 }

@@ -12,7 +12,8 @@ use nalgebra::{Matrix3, Rotation3, Vector3};
 use super::manipulation::{
     heading, mirrored_foothold, move_between, smooth, ManipulationConfig, StepGuard, ROLLED_BACK,
 };
-use super::{Reference, TickContext};
+use super::{Mode, Reference, Stance, TickContext};
+use crate::estimation::EstimatorKind;
 use locoman_types::locoman::joint_command_t;
 
 /// A stage of the entry, the manipulation itself (HOLD) or the exit.
@@ -30,24 +31,6 @@ pub enum Stage {
     Recentre,
     /// The exit is over: stance follows.
     Done,
-}
-
-impl Stage {
-    pub const fn name(self) -> &'static str {
-        match self {
-            Stage::Shift => "SHIFT",
-            Stage::Unload => "UNLOAD",
-            Stage::Lift => "LIFT",
-            Stage::Unfold => "UNFOLD",
-            Stage::Hold => "HOLD",
-            Stage::Stow => "STOW",
-            Stage::Return => "RETURN",
-            Stage::Lower => "LOWER",
-            Stage::Load => "LOAD",
-            Stage::Recentre => "RECENTRE",
-            Stage::Done => "DONE",
-        }
-    }
 }
 
 /// Where the kinematic estimator's restart stands.
@@ -319,7 +302,6 @@ impl ThreeLegged {
             }
         }
         let k = self.leg.index();
-        let m = &ctx.cfg.manipulation;
         let d = self.duration(self.stage, ctx);
         let u = self.t / d;
         let mut stance = [true; 4];
@@ -364,7 +346,6 @@ impl ThreeLegged {
         if !matches!(self.stage, Stage::Shift | Stage::Recentre) {
             self.torso = still(self.torso.0);
         }
-        let _ = m;
         self.progress_cached = self.progress(ctx);
         StageOutput {
             torso: self.torso,
@@ -409,5 +390,27 @@ impl ThreeLegged {
     /// The status note of a rolled-back command, once.
     pub fn take_note(&mut self) -> Option<&'static str> {
         std::mem::take(&mut self.rolled_back).then_some(ROLLED_BACK)
+    }
+
+    /// The estimator the mode reads: the Kalman filter until the re-zero, the kinematic one
+    /// from it.
+    pub fn estimator(&self) -> EstimatorKind {
+        if self.rezero == Rezero::NotYet {
+            EstimatorKind::Kalman
+        } else {
+            EstimatorKind::Kinematic
+        }
+    }
+
+    /// Whether the kinematic estimator restarts this tick.
+    pub fn restarts_estimator(&self) -> bool {
+        self.rezero == Rezero::Pending
+    }
+
+    /// The mode's last word on a command (see [`Self::guard_command`]), and stance once the
+    /// exit is over.
+    pub fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
+        self.guard_command(ctx, cmd);
+        (self.stage == Stage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }
 }
