@@ -161,6 +161,7 @@ fn main() {
                 v,
                 mode,
                 stance,
+                knees: [false; 2],
                 tasks: &tasks,
             };
             let out = wbic.tick(&input).unwrap();
@@ -177,6 +178,7 @@ fn main() {
                 v,
                 mode,
                 stance,
+                knees: [false; 2],
                 tasks: &tasks,
             };
             let t = wbic.tick(&input).unwrap().times;
@@ -207,12 +209,13 @@ fn main() {
                 v,
                 mode,
                 stance,
+                knees: [false; 2],
                 tasks: &tasks,
             };
             wbic.tick(&input).unwrap();
             let d = wbic.data();
             let a_ff = Matrix6::from_fn(|r, c| d.mass_matrix[(r, c)]);
-            let mut jt_f = SMatrix::<f64, 6, 12>::zeros();
+            let mut jt_f = SMatrix::<f64, 6, 18>::zeros();
             for leg in 0..4 {
                 let f = wbic.model().frame(FRAME_NAMES[1 + leg]).unwrap();
                 frame_jacobian(wbic.model(), d, f, &mut jac);
@@ -229,11 +232,12 @@ fn main() {
             inputs.push((a_ff, jt_f, h_f));
         }
         let (a_ff, jt_f, h_f) = &inputs[0];
-        let mut qp = ContactQp::new(&wbic.config().qp, a_ff, jt_f, h_f).unwrap();
+        let mut qp = ContactQp::new(&wbic.config().qp, 4, a_ff, jt_f, h_f).unwrap();
+        let contacts = [stance[0], stance[1], stance[2], stance[3], false, false];
         let mut iters = Vec::new();
         let s = time_calls(calls, |i| {
             let (a_ff, jt_f, h_f) = &inputs[i % STATES];
-            let st = qp.solve(a_ff, jt_f, h_f, stance);
+            let st = qp.solve(a_ff, jt_f, h_f, &contacts);
             assert!(st.is_solution(), "{st:?}");
             iters.push(qp.iterations);
         });

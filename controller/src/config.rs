@@ -4,7 +4,8 @@
 //! [fsm]          # state machine, stand-up, safety checks        (FsmConfig)
 //! [righting]     # self-righting before a stand-up                (modes::righting::RightingConfig)
 //! [operator]     # limits on operator input                       (OperatorConfig)
-//! [manipulation] # three-legged modes: transitions, targets        (modes::ManipulationConfig)
+//! [manipulation] # manipulation modes: transitions, targets        (modes::ManipulationConfig)
+//! [bimanual]     # bimanual manipulation: the kneel and sitting   (modes::BimanualConfig)
 //! [command]      # velocity command limits and ramps              (gait::CommandConfig)
 //! [gait]         # trot timing, swing height, footholds           (gait::GaitConfig)
 //! [estimation]   # Kalman filter, kinematic estimator, contact    (estimation::EstimatorConfig)
@@ -22,7 +23,7 @@ use serde::Deserialize;
 use crate::estimation::EstimatorConfig;
 use crate::gait::{CommandConfig, GaitConfig};
 use crate::modes::righting::RightingConfig;
-use crate::modes::ManipulationConfig;
+use crate::modes::{BimanualConfig, ManipulationConfig};
 use crate::range::check_fields;
 pub use crate::range::Range;
 use crate::wbic::WbicConfig;
@@ -65,6 +66,7 @@ pub struct ControllerConfig {
     pub righting: RightingConfig,
     pub operator: OperatorConfig,
     pub manipulation: ManipulationConfig,
+    pub bimanual: BimanualConfig,
     pub command: CommandConfig,
     pub gait: GaitConfig,
     pub estimation: EstimatorConfig,
@@ -217,6 +219,7 @@ impl ControllerConfig {
         self.righting.validate(s)?;
         self.operator.validate(s)?;
         self.manipulation.validate(s)?;
+        self.bimanual.validate(s)?;
         self.command.validate(s)?;
         self.gait.validate(s)?;
         self.estimation.validate(s)?;

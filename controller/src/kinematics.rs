@@ -18,6 +18,7 @@ pub struct LegKinematics {
     model: Model,
     data: Data,
     feet: [FrameId; 4],
+    knees: [FrameId; 2],
     J: Matrix6xX<f64>,
     q: Vec<f64>,
     hips: [Vector3<f64>; 4],
@@ -29,6 +30,11 @@ pub struct LegKinematics {
     pub foot_angular_velocity: [Vector3<f64>; 4],
     /// Orientation of each foot frame (its calf) relative to the trunk.
     pub foot_rotation: [nalgebra::Matrix3<f64>; 4],
+    /// The rear knee pads' centres (RR, RL), their velocities and their calves' angular
+    /// velocities, relative to the trunk, trunk frame.
+    pub knee_position: [Vector3<f64>; 2],
+    pub knee_velocity: [Vector3<f64>; 2],
+    pub knee_angular_velocity: [Vector3<f64>; 2],
 }
 
 impl LegKinematics {
@@ -42,6 +48,8 @@ impl LegKinematics {
             model.frame(Leg::RearRight.foot_frame())?,
             model.frame(Leg::RearLeft.foot_frame())?,
         ];
+        let knee_names = locoman_description::KNEE_FRAMES;
+        let knees = [model.frame(knee_names[0])?, model.frame(knee_names[1])?];
         let hip_frames = ["FR_hip", "FL_hip", "RR_hip", "RL_hip"];
         let q = model.neutral();
         forward_kinematics(&model, &mut data, &q);
@@ -54,12 +62,16 @@ impl LegKinematics {
             model,
             data,
             feet,
+            knees,
             q,
             hips,
             foot_position: [Vector3::zeros(); 4],
             foot_velocity: [Vector3::zeros(); 4],
             foot_angular_velocity: [Vector3::zeros(); 4],
             foot_rotation: [nalgebra::Matrix3::identity(); 4],
+            knee_position: [Vector3::zeros(); 2],
+            knee_velocity: [Vector3::zeros(); 2],
+            knee_angular_velocity: [Vector3::zeros(); 2],
         })
     }
 
@@ -87,6 +99,21 @@ impl LegKinematics {
         (p, v)
     }
 
+    /// The knee pads' contact points (radius `radius`), as [`Self::contact_points`] gives the
+    /// feet's.
+    pub fn knee_contact_points(
+        &self,
+        R_WB: &nalgebra::UnitQuaternion<f64>,
+        radius: f64,
+    ) -> ([Vector3<f64>; 2], [Vector3<f64>; 2]) {
+        let down = R_WB.inverse_transform_vector(&Vector3::new(0.0, 0.0, -radius));
+        let p = std::array::from_fn(|k| self.knee_position[k] + down);
+        let v = std::array::from_fn(|k| {
+            self.knee_velocity[k] + self.knee_angular_velocity[k].cross(&down)
+        });
+        (p, v)
+    }
+
     /// Recomputes the feet for joint angles `q` and rates `qd` (18 each, LCM order).
     pub fn update(&mut self, q: &[f64; 18], qd: &[f64; 18]) {
         self.q[7..].copy_from_slice(q);
@@ -105,6 +132,20 @@ impl LegKinematics {
             }
             self.foot_velocity[k] = v;
             self.foot_angular_velocity[k] = w;
+        }
+        for k in 0..2 {
+            let (_, p) = frame_pose(&self.model, &self.data, self.knees[k]);
+            self.knee_position[k] = p;
+            frame_jacobian(&self.model, &self.data, self.knees[k], &mut self.J);
+            let (mut v, mut w) = (Vector3::zeros(), Vector3::zeros());
+            for (j, &rate) in qd.iter().enumerate() {
+                for a in 0..3 {
+                    v[a] += self.J[(a, 6 + j)] * rate;
+                    w[a] += self.J[(3 + a, 6 + j)] * rate;
+                }
+            }
+            self.knee_velocity[k] = v;
+            self.knee_angular_velocity[k] = w;
         }
     }
 }

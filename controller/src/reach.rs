@@ -16,7 +16,9 @@
 #![allow(non_snake_case)] // J as in the equations
 
 use locoman_description::Description;
-use locoman_model::{forward_kinematics, frame_jacobian, frame_pose, Data, FrameId, Model};
+use locoman_model::{
+    center_of_mass, forward_kinematics, frame_jacobian, frame_pose, Data, FrameId, Model,
+};
 use locoman_types::joints::{Arm, Leg, NAMES};
 use nalgebra::{Matrix3, Matrix6, Matrix6xX, Rotation3, SymmetricEigen, Vector3, Vector6};
 
@@ -145,6 +147,14 @@ impl Reach {
             position: p,
             rotation: R,
         }
+    }
+
+    /// The whole robot's centre of mass at joint angles `q`, trunk frame (for planning a
+    /// posture: bimanual manipulation's kneel).
+    pub fn center_of_mass(&mut self, q: &[f64; 18]) -> Vector3<f64> {
+        self.q[7..].copy_from_slice(q);
+        forward_kinematics(&self.model, &mut self.data, &self.q);
+        center_of_mass(&self.model, &self.data).1
     }
 
     fn frame(&self, e: Effector) -> FrameId {

@@ -334,8 +334,17 @@ impl Controller {
         // (up to 0.5°/s) would walk a foot that stands for long (a manipulation mode's) by
         // 0.2 mm/s; the IMU's tilt does not drift, and yaw does not roll a sphere.
         let r_wb = input.imu_quat;
+        // A kneeling robot's knee pads in the lifted front feet's slots (their calves lie
+        // still on the ground: no rolling to take out).
+        let kneels = self.mode.knee_contacts();
+        let (knee_p, knee_v) = self
+            .legs
+            .knee_contact_points(&input.imu_quat, locoman_description::KNEE_RADIUS);
         for (k, &w) in contact.iter().enumerate() {
-            if w >= 0.5 {
+            if kneels && k < 2 {
+                self.roll[k] = Vector3::zeros();
+                self.touch_down[k] = None;
+            } else if w >= 0.5 {
                 let calf = r_wb
                     * UnitQuaternion::from_rotation_matrix(
                         &nalgebra::Rotation3::from_matrix_unchecked(self.legs.foot_rotation[k]),
@@ -352,11 +361,17 @@ impl Controller {
         input.foot_position =
             std::array::from_fn(|k| p[k] - r_wb.inverse_transform_vector(&self.roll[k]));
         input.foot_velocity = v;
+        if kneels {
+            input.foot_position[..2].copy_from_slice(&knee_p);
+            input.foot_velocity[..2].copy_from_slice(&knee_v);
+        }
         self.estimators.update(&input);
         if self.mode.restarts_estimator() {
             self.estimators
                 .restart(self.mode.traits().estimator, &input);
         }
+        // Back to the Kalman filter within a mode (bimanual's exit), where it left the trunk.
+        self.estimators.select(self.mode.traits().estimator);
     }
 
     /// `operator.timeout`: a velocity request is only good while the operator is heard.
@@ -453,10 +468,11 @@ impl Controller {
             Drive::Wbic {
                 gains,
                 stance,
+                knees,
                 load,
                 grippers,
             } => {
-                if let Err(fault) = self.run_wbic(state, gains, stance, load, grippers) {
+                if let Err(fault) = self.run_wbic(state, gains, stance, knees, load, grippers) {
                     match fault {
                         WbicFault::Refused(e) => {
                             self.trip(DampingReason::WbicError);
@@ -490,7 +506,9 @@ impl Controller {
         {
             return Err(DampingReason::NonFiniteEstimate);
         }
-        let (roll, pitch, _) = est.orientation.euler_angles();
+        // Measured from the mode's planned pitch (a kneeling robot sits up), in the trunk frame.
+        let planned = UnitQuaternion::from_euler_angles(0.0, -self.mode.planned_pitch(), 0.0);
+        let (roll, pitch, _) = (est.orientation * planned.inverse()).euler_angles();
         if roll.abs() > self.cfg.fsm.max_tilt || pitch.abs() > self.cfg.fsm.max_tilt {
             return Err(DampingReason::Tilt);
         }
@@ -503,6 +521,7 @@ impl Controller {
         state: &robot_state_t,
         gains: ModeId,
         stance: [bool; 4],
+        knees: [bool; 2],
         load: [f64; 4],
         grippers: [f64; 2],
     ) -> Result<(), WbicFault> {
@@ -525,6 +544,7 @@ impl Controller {
             v: &v,
             mode: gains,
             stance,
+            knees,
             tasks: self.tasks.tasks().map_err(WbicFault::Refused)?,
         };
         let out = self.wbic.tick(&input).map_err(WbicFault::Refused)?;

@@ -185,14 +185,14 @@ mod tests {
         for (msg, expected) in cases {
             assert_eq!(validate_user(&msg, &V, &O), Err(expected));
         }
-        let manip = user_command_t {
-            mode_request: user_command_t::MODE_BIMANUAL_MANIPULATION,
-            ..ok
-        };
-        assert!(matches!(
-            validate_user(&manip, &V, &O),
-            Err(UserError::ModeNotAvailable(_))
-        ));
+        // Every mode of the message is built: each is accepted here.
+        for mode in ModeId::ALL {
+            let m = user_command_t {
+                mode_request: mode.request(),
+                ..ok
+            };
+            assert!(validate_user(&m, &V, &O).is_ok(), "{mode:?}");
+        }
         let mut nan = ok.clone();
         nan.ee_delta[1][4] = f64::NAN;
         assert_eq!(

@@ -53,7 +53,7 @@ fn bad_operator_input_is_refused_with_a_status_message_and_nothing_else_changes(
                 mode_request: user_command_t::MODE_BIMANUAL_MANIPULATION,
                 ..Default::default()
             },
-            "not available yet",
+            "entered from stance",
         ),
     ];
     for (i, (msg, needle)) in cases.iter().enumerate() {
@@ -254,10 +254,7 @@ fn manipulation_requests_from_passive_are_refused_with_the_reason() {
         ),
         (
             user_command_t::MODE_BIMANUAL_MANIPULATION,
-            format!(
-                "user command: mode {} is not available yet (not built yet)",
-                user_command_t::MODE_BIMANUAL_MANIPULATION
-            ),
+            "a manipulation mode is entered from stance: request stance first".to_owned(),
         ),
         (
             user_command_t::MODE_LOCO_MANIPULATION,

@@ -142,6 +142,7 @@ fn standing_forces_carry_the_weight_within_the_pyramid_and_torques_equal_rnea() 
             v: &v,
             mode: ModeId::Stance,
             stance: [true; 4],
+            knees: [false; 2],
             tasks: &tasks,
         };
         let out = wbic.tick(&input).unwrap().clone();
@@ -232,6 +233,7 @@ fn compatible_tasks_are_all_met() {
             v: &v,
             mode: ModeId::SingleFootManipulation,
             stance: [false, true, true, true],
+            knees: [false; 2],
             tasks: &tasks,
         };
         wbic.tick(&input).unwrap();
@@ -273,6 +275,7 @@ fn higher_task_is_met_exactly_and_a_conflicting_lower_one_only_in_the_remaining_
                 v: &v,
                 mode: ModeId::Stance,
                 stance: [true; 4],
+                knees: [false; 2],
                 tasks,
             };
             wbic.tick(&input).unwrap();
@@ -344,6 +347,7 @@ fn four_feet_input<'a>(q: &'a [f64], v: &'a [f64], tasks: &'a [Task]) -> WbicInp
         v,
         mode: ModeId::Stance,
         stance: [true; 4],
+        knees: [false; 2],
         tasks,
     }
 }
@@ -416,6 +420,7 @@ fn a_failed_solve_falls_back_to_the_last_solved_forces_or_an_equal_share() {
     // ... but not for another set of stance feet.
     let three = WbicInput {
         stance: [false, true, true, true],
+        knees: [false; 2],
         ..four_feet_input(&q, &v, &tasks)
     };
     let out = wbic.tick(&three).unwrap().clone();
@@ -432,6 +437,7 @@ fn no_stance_foot_means_no_qp_and_no_forces() {
     let tasks = hold_current(&wbic, &q);
     let input = WbicInput {
         stance: [false; 4],
+        knees: [false; 2],
         ..four_feet_input(&q, &v, &tasks)
     };
     let out = wbic.tick(&input).unwrap();
@@ -512,6 +518,7 @@ fn joint_command_uses_the_mode_and_role_gains_and_stays_inside_the_limits() {
     let input = WbicInput {
         mode: ModeId::LocoManipulation,
         stance: [true, false, false, true],
+        knees: [false; 2],
         ..four_feet_input(&q, &v, &tasks)
     };
     wbic.tick(&input).unwrap();

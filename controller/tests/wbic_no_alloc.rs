@@ -61,6 +61,7 @@ fn a_full_tick_allocates_nothing_after_warm_up() {
             v: &v[..],
             mode: ModeId::DRIVEN[k % ModeId::DRIVEN.len()],
             stance: stance_sets[s],
+            knees: [false; 2],
             tasks: &stacks[s],
         };
         let out = wbic.tick(&input).unwrap();

@@ -144,6 +144,7 @@ fn production_hierarchy_agrees_with_the_dense_reference() {
             v: &v,
             mode,
             stance,
+            knees: [false; 2],
             tasks: &tasks,
         };
         wbic.tick(&input).unwrap();

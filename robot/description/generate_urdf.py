@@ -56,6 +56,13 @@ THIGH_LENGTH = 0.213
 CALF_LENGTH = 0.213
 # [design][go1] foot contact sphere radius.
 FOOT_RADIUS = 0.02
+# [design] knee pad on each rear calf: a contact sphere at the calf joint. In bimanual
+# manipulation the robot kneels on its rear calves (the knee pads and the feet carry it);
+# the radius stays under the thigh box's half-thickness (0.017 m) plus a few mm, so that the
+# pads touch nothing in the lying pose or a gait.
+KNEE_RADIUS = 0.015
+# Legs that carry a knee pad.
+KNEE_PAD_LEGS = ("RR", "RL")
 
 # [design][go1] joint limits, rad: position (lower, upper), effort N·m, velocity rad/s.
 HIP_LIMITS = dict(lower=-0.863, upper=0.863, effort=23.7, velocity=30.1)
@@ -296,6 +303,9 @@ def generate():
                 (0.0, 0.0, -CALF_LENGTH))
         u.link(f"{leg}_foot", FOOT_MASS, ORIGIN, FOOT_INERTIA,
                [("sphere", (FOOT_RADIUS,), ORIGIN, NO_RPY)])
+        if leg in KNEE_PAD_LEGS:
+            u.joint(f"{leg}_knee_joint", "fixed", f"{leg}_calf", f"{leg}_knee", ORIGIN)
+            u.link(f"{leg}_knee", collisions=[("sphere", (KNEE_RADIUS,), ORIGIN, NO_RPY)])
 
     arm_limits = [
         dict(lower=lo, upper=hi, effort=ARM_EFFORT, velocity=ARM_VELOCITY)

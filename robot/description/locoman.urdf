@@ -226,6 +226,17 @@
       <geometry><sphere radius="0.02"/></geometry>
     </collision>
   </link>
+  <joint name="RR_knee_joint" type="fixed">
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <parent link="RR_calf"/>
+    <child link="RR_knee"/>
+  </joint>
+  <link name="RR_knee">
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.015"/></geometry>
+    </collision>
+  </link>
   <!-- RL leg -->
   <joint name="RL_hip_joint" type="revolute">
     <origin xyz="-0.1881 0.04675 0" rpy="0 0 0"/>
@@ -295,6 +306,17 @@
     <collision>
       <origin xyz="0 0 0" rpy="0 0 0"/>
       <geometry><sphere radius="0.02"/></geometry>
+    </collision>
+  </link>
+  <joint name="RL_knee_joint" type="fixed">
+    <origin xyz="0 0 0" rpy="0 0 0"/>
+    <parent link="RL_calf"/>
+    <child link="RL_knee"/>
+  </joint>
+  <link name="RL_knee">
+    <collision>
+      <origin xyz="0 0 0" rpy="0 0 0"/>
+      <geometry><sphere radius="0.015"/></geometry>
     </collision>
   </link>
   <!-- right manipulator on the FR calf -->

@@ -45,20 +45,29 @@ at = 18.5
 mode = "stance"
 [[step]]
 at = 24.5
+mode = "bimanual_manipulation"
+[[step]]
+at = 35.5
+ee_delta = { right = [0.05, 0, 0.05, 0, 0.3, 0], left = [0.05, 0, 0.05, 0, 0.3, 0] }
+[[step]]
+at = 36.5
+mode = "stance"
+[[step]]
+at = 48.0
 mode = "loco_manipulation"
 [[step]]
-at = 28.5
+at = 52.0
 velocity = [0.2, 0, 0]
 [[step]]
-at = 31.5
+at = 55.0
 velocity = [0, 0, 0]
 mode = "stance"
 [[step]]
-at = 37.5
+at = 61.0
 mode = "locomotion"
 velocity = [0.2, 0, 0]
 [[step]]
-at = 40.5
+at = 64.0
 "#;
 
 fn main() {
@@ -68,7 +77,7 @@ fn main() {
     std::fs::create_dir_all(&out_dir).unwrap();
     let log = out_dir.join("modes-bench.lcmlog");
     // The smoke run stops after the single-foot manipulation.
-    let duration = if quick { 8.0 } else { 40.5 };
+    let duration = if quick { 8.0 } else { 64.0 };
     ClosedLoop::new("udpm://239.255.76.67:7667?ttl=0", TOUR, duration, &log).run_in_process();
     let mut by_mode: BTreeMap<i8, Vec<f64>> = BTreeMap::new();
     let mut r = Reader::open(&log).unwrap();

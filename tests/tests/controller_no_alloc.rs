@@ -1,6 +1,6 @@
 //! A controller tick allocates nothing after warm-up, through self-righting, stand-up, stance,
 //! trotting and the manipulation modes (single foot and single gripper with end-effector
-//! increments and their reach checks, loco-manipulation): the robot states and operator
+//! increments and their reach checks, bimanual with its plan, loco-manipulation): the robot states and operator
 //! commands of a closed-loop MuJoCo run (the robot starting on its back) are replayed into a
 //! fresh controller, counting this thread's allocations around every tick.
 
@@ -30,20 +30,23 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
                     [[step]]\nat = 15\nmode = \"single_gripper_manipulation\"\nside = \"left\"\n\
                     [[step]]\nat = 19.5\nee_delta = { left = [0.03, 0, 0.03, 0, 0.3, 0] }\ngripper = [0, 1]\n\
                     [[step]]\nat = 20.5\nmode = \"stance\"\n\
-                    [[step]]\nat = 26.5\nmode = \"loco_manipulation\"\n\
-                    [[step]]\nat = 30.5\nvelocity = [0.2, 0, 0]\n\
-                    [[step]]\nat = 32.5\nvelocity = [0, 0, 0]\nmode = \"stance\"\n\
-                    [[step]]\nat = 36\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
-                    [[step]]\nat = 40\nmode = \"stance\"\nvelocity = [0, 0, 0]\n\
-                    [[step]]\nat = 43\n";
-    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 43.0, &log);
+                    [[step]]\nat = 26.5\nmode = \"bimanual_manipulation\"\n\
+                    [[step]]\nat = 37.5\nee_delta = { right = [0.03, 0, 0.03, 0, 0.3, 0], left = [0, 0.03, 0, 0.2, 0, 0] }\ngripper = [1, 1]\n\
+                    [[step]]\nat = 38.5\nmode = \"stance\"\n\
+                    [[step]]\nat = 50\nmode = \"loco_manipulation\"\n\
+                    [[step]]\nat = 54\nvelocity = [0.2, 0, 0]\n\
+                    [[step]]\nat = 56\nvelocity = [0, 0, 0]\nmode = \"stance\"\n\
+                    [[step]]\nat = 59.5\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
+                    [[step]]\nat = 63.5\nmode = \"stance\"\nvelocity = [0, 0, 0]\n\
+                    [[step]]\nat = 66.5\n";
+    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 66.5, &log);
     run.sim.initial_pose = locoman_sim::InitialPose::OnBack;
     run.run_in_process();
 
     let mut controller = Controller::new(&Description::locoman(), sim_controller_config()).unwrap();
     let mut reader = Reader::open(&log).unwrap();
     let (mut ticks, mut counted, mut allocations) = (0u64, 0u64, 0usize);
-    let mut seen = [false; 7];
+    let mut seen = [false; 8];
     let mut righted_after_warm_up = 0u64;
     while let Some(ev) = reader.read_event().unwrap() {
         if ev.channel == channels::USER {
@@ -79,6 +82,7 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
                 controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
                 controller_status_t::FSM_SINGLE_GRIPPER_MANIPULATION,
                 controller_status_t::FSM_LOCO_MANIPULATION,
+                controller_status_t::FSM_BIMANUAL_MANIPULATION,
             ]
             .iter()
             .enumerate()
@@ -100,7 +104,7 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
         "replay went through stand-up, stance, locomotion: {seen:?}"
     );
     assert!(
-        seen[4] && seen[5] && seen[6],
+        seen[4] && seen[5] && seen[6] && seen[7],
         "replay went through the manipulation modes: {seen:?}"
     );
     assert!(!seen[3], "the replay tripped a safety check");

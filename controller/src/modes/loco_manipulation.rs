@@ -227,6 +227,7 @@ impl ModeHooks for LocoManipulation {
             gains: ModeId::LocoManipulation,
             stance: [true; 4],
             load: [1.0; 4],
+            knees: [false; 2],
             grippers: [0.0; 2],
         };
         let step = match self.stage {

@@ -207,6 +207,7 @@ impl Locomotion {
             drive: Drive::Wbic {
                 gains,
                 stance,
+                knees: [false; 2],
                 load,
                 // Closed: the grippers are stowed.
                 grippers: [0.0; 2],

@@ -29,12 +29,14 @@
 //!  STANCE ──► SINGLE_FOOT_MANIPULATION (right or left)    entry and exit: [`manipulation`]
 //!         ──► SINGLE_GRIPPER_MANIPULATION (right or left)
 //!         ──► LOCO_MANIPULATION (right or left)           trot holding a gripper's orientation
+//!         ──► BIMANUAL_MANIPULATION                       kneel on the rear calves, sit up: [`Bimanual`]
 //! ```
 //!
 //! A request that is not allowed now is refused with a reason on the status, never half
 //! executed: a manipulation mode asked for too soon after stance was entered
 //! (`manipulation.min_dwell`), from a mode other than stance, or while a transition runs.
 
+mod bimanual;
 mod damping;
 mod loco_manipulation;
 mod locomotion;
@@ -49,6 +51,7 @@ mod stand_up;
 mod task_stack;
 pub mod three_legged;
 
+pub use bimanual::{Bimanual, BimanualConfig};
 pub use damping::{Damping, DampingReason};
 pub use loco_manipulation::LocoManipulation;
 pub use locomotion::Locomotion;
@@ -109,12 +112,14 @@ pub struct Posture {
 pub enum Drive {
     /// The mode wrote the whole command.
     Joints,
-    /// The WBIC, with the gains of `gains`, the feet in `stance` carrying forces, each foot's
+    /// The WBIC, with the gains of `gains`, the feet in `stance` (and the knee pads in `knees`) carrying forces, each foot's
     /// normal force limited to `load` times `qp.fz_max`, the tasks of the stack, and the
     /// grippers' openings, rad.
     Wbic {
         gains: ModeId,
         stance: [bool; 4],
+        /// Rear knee pads on the ground (RR, RL), carrying forces like stance feet.
+        knees: [bool; 2],
         load: [f64; 4],
         grippers: [f64; 2],
     },
@@ -227,6 +232,17 @@ trait ModeHooks {
         None
     }
 
+    /// The trunk's planned pitch (nose up), rad: the tilt check measures from it.
+    fn planned_pitch(&self) -> f64 {
+        0.0
+    }
+
+    /// Whether the rear knee pads stand in the front feet's places (contact slots 0 and 1)
+    /// for the estimators: a kneeling robot with its front feet lifted.
+    fn knee_contacts(&self) -> bool {
+        false
+    }
+
     /// An operator asks for `req` (never [`ModeId::Passive`]: [`Mode::request`] handles it).
     fn request(&mut self, req: ModeId, ctx: &TickContext<'_>) -> Request;
 
@@ -277,6 +293,7 @@ modes! {
     SingleFoot,
     SingleGripper,
     LocoManipulation,
+    Bimanual,
     /// A safety check failed; commands are disabled until a new stance request.
     Damping,
 }
@@ -292,6 +309,7 @@ impl Mode {
                 | ModeId::SingleFootManipulation
                 | ModeId::SingleGripperManipulation
                 | ModeId::LocoManipulation
+                | ModeId::BimanualManipulation
         )
     }
 
@@ -328,6 +346,16 @@ impl Mode {
     /// Whether the robot side may still report not armed (just after the ARM).
     pub fn in_arm_grace(&self, cfg: &ControllerConfig) -> bool {
         dispatch!(self, m => m.in_arm_grace(cfg))
+    }
+
+    /// The trunk's planned pitch (nose up), rad: the tilt check measures from it.
+    pub fn planned_pitch(&self) -> f64 {
+        dispatch!(self, m => m.planned_pitch())
+    }
+
+    /// Whether the rear knee pads stand in the front feet's contact slots for the estimators.
+    pub fn knee_contacts(&self) -> bool {
+        dispatch!(self, m => m.knee_contacts())
     }
 
     /// The side of a single-arm mode (`controller_status_t.side`).

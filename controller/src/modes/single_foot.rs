@@ -174,6 +174,7 @@ impl ModeHooks for SingleFoot {
             drive: Drive::Wbic {
                 gains: ModeId::SingleFootManipulation,
                 stance: out.stance,
+                knees: [false; 2],
                 load: out.load,
                 grippers: [0.0; 2],
             },

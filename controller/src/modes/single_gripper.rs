@@ -227,6 +227,7 @@ impl ModeHooks for SingleGripper {
             drive: Drive::Wbic {
                 gains: ModeId::SingleGripperManipulation,
                 stance: out.stance,
+                knees: [false; 2],
                 load: out.load,
                 grippers,
             },

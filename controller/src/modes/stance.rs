@@ -13,8 +13,8 @@ use super::manipulation::{heading, support_margin};
 use super::stand_up::rise_command;
 use super::three_legged::feet_world;
 use super::{
-    Drive, LocoManipulation, Locomotion, Mode, ModeHooks, Phase, Phases, Request, SingleFoot,
-    SingleGripper, Step, TaskStack, TickContext, Traits,
+    Bimanual, Drive, LocoManipulation, Locomotion, Mode, ModeHooks, Phase, Phases, Request,
+    SingleFoot, SingleGripper, Step, TaskStack, TickContext, Traits,
 };
 use crate::estimation::EstimatorKind;
 use locoman_types::joints::Side;
@@ -87,6 +87,18 @@ impl ModeHooks for Stance {
                 true,
             ),
             ModeId::Locomotion => Request::Wait,
+            ModeId::BimanualManipulation => {
+                if !self.phases.finished() || self.phases.elapsed() < ctx.cfg.manipulation.min_dwell
+                {
+                    return Request::Refuse(
+                        "manipulation request too soon after entering stance (manipulation.min_dwell): refused",
+                    );
+                }
+                if !ctx.estimate_ready {
+                    return Request::Refuse("manipulation request refused: no base estimate");
+                }
+                Request::Enter(Mode::Bimanual(Bimanual::enter(ctx, self.rpy_des.z)), true)
+            }
             ModeId::SingleFootManipulation
             | ModeId::SingleGripperManipulation
             | ModeId::LocoManipulation => {
@@ -173,6 +185,7 @@ impl ModeHooks for Stance {
             drive: Drive::Wbic {
                 gains: ModeId::Stance,
                 stance: [true; 4],
+                knees: [false; 2],
                 load: [1.0; 4],
                 // Closed: the grippers are stowed.
                 grippers: [0.0; 2],

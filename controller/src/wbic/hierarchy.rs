@@ -6,7 +6,8 @@
 use nalgebra::{SMatrix, SVector, Vector3};
 
 use super::linalg::{
-    dyn_pinv12, dyn_pinv3, pinv12, pinv3, MassFactor, MatN, PinvTolerance, CONTACT_ROWS, NV,
+    dyn_pinv12, dyn_pinv18, dyn_pinv3, pinv12, pinv18, pinv3, MassFactor, MatN, PinvTolerance,
+    CONTACT_ROWS, NV,
 };
 
 /// One task as the hierarchy sees it: its Jacobian rows and the task-space quantities of
@@ -55,6 +56,10 @@ pub struct Hierarchy {
     pub contact_rank: usize,
     n: Box<MatN>,
     n_dyn: Box<MatN>,
+    /// The contact pseudo-inverses' workspace: 12 rows (feet only), or all of them when a knee
+    /// pad is in contact.
+    contact_pinv12: Box<SMatrix<f64, NV, 12>>,
+    contact_aux12: Box<SMatrix<f64, NV, 12>>,
     contact_pinv: Box<SMatrix<f64, NV, CONTACT_ROWS>>,
     contact_aux: Box<SMatrix<f64, NV, CONTACT_ROWS>>,
 }
@@ -72,6 +77,8 @@ impl Default for Hierarchy {
             contact_rank: 0,
             n: Box::new(MatN::identity()),
             n_dyn: Box::new(MatN::identity()),
+            contact_pinv12: Box::new(SMatrix::zeros()),
+            contact_aux12: Box::new(SMatrix::zeros()),
             contact_pinv: Box::new(SMatrix::zeros()),
             contact_aux: Box::new(SMatrix::zeros()),
         }
@@ -80,7 +87,7 @@ impl Default for Hierarchy {
 
 impl Hierarchy {
     /// Resolves `tasks` (highest priority first, at most [`MAX_TASKS`]) below the contact
-    /// constraint `J_c q̈ = −J̇_c q̇`. `contact` holds the stance feet's linear Jacobian rows in
+    /// constraint `J_c q̈ = −J̇_c q̇`. `contact` holds the contact points' linear Jacobian rows in
     /// its first `contact_rows` rows (the rest zero), `contact_jdot_v` their `J̇q̇`, `mass` is the factored mass matrix.
     ///
     /// The null-space projectors are accumulated as `N_i = N_{i−1}(I − J_{i|pre}⁺J_{i|pre})`,
@@ -100,22 +107,41 @@ impl Hierarchy {
         assert!(tasks.len() <= MAX_TASKS, "at most {MAX_TASKS} tasks");
         let id = MatN::identity();
 
-        // Eq. (6): N_0, N_0^dyn and q̄̈_0 from the contact Jacobian.
-        self.contact_rank = pinv12(contact, contact_rows, tol, &mut self.contact_pinv);
-        self.n.copy_from(&id);
-        self.n.gemm(-1.0, &*self.contact_pinv, contact, 1.0);
-        dyn_pinv12(
-            contact,
-            contact_rows,
-            mass,
-            tol,
-            &mut self.contact_aux,
-            &mut self.contact_pinv,
-        );
-        self.n_dyn.copy_from(&id);
-        self.n_dyn.gemm(-1.0, &*self.contact_pinv, contact, 1.0);
-        self.qdd
-            .gemv(-1.0, &*self.contact_pinv, contact_jdot_v, 0.0);
+        // Eq. (6): N_0, N_0^dyn and q̄̈_0 from the contact Jacobian, on its first 12 rows
+        // when only feet stand (the common case, at two thirds of the size).
+        macro_rules! contact_projectors {
+            ($c:expr, $jdv:expr, $pinv:ident, $dyn_pinv:ident, $p:expr, $aux:expr) => {{
+                let (c, jdv) = ($c, $jdv);
+                self.contact_rank = $pinv(c, contact_rows, tol, $p);
+                self.n.copy_from(&id);
+                self.n.gemm(-1.0, &*$p, c, 1.0);
+                $dyn_pinv(c, contact_rows, mass, tol, $aux, $p);
+                self.n_dyn.copy_from(&id);
+                self.n_dyn.gemm(-1.0, &*$p, c, 1.0);
+                self.qdd.gemv(-1.0, &*$p, jdv, 0.0);
+            }};
+        }
+        if contact_rows <= 12 {
+            let c: SMatrix<f64, 12, NV> = contact.fixed_rows::<12>(0).into_owned();
+            let jdv: SVector<f64, 12> = contact_jdot_v.fixed_rows::<12>(0).into_owned();
+            contact_projectors!(
+                &c,
+                &jdv,
+                pinv12,
+                dyn_pinv12,
+                &mut self.contact_pinv12,
+                &mut self.contact_aux12
+            );
+        } else {
+            contact_projectors!(
+                contact,
+                contact_jdot_v,
+                pinv18,
+                dyn_pinv18,
+                &mut self.contact_pinv,
+                &mut self.contact_aux
+            );
+        }
         self.delta_q.fill(0.0);
         self.qd.fill(0.0);
 

@@ -1,6 +1,6 @@
 //! Fixed-size linear algebra of the WBIC: the SVD pseudo-inverse of eq. (3) and the dynamically
-//! consistent pseudo-inverse of eq. (4), for the two row counts the hierarchy needs (3 for a
-//! task, 12 for the contact Jacobian of up to four feet). Everything lives on the stack.
+//! consistent pseudo-inverse of eq. (4), for the row counts the hierarchy needs (3 for a
+//! task, 12 or 18 for the contact Jacobian of up to four feet and two knee pads). Everything lives on the stack.
 
 #[cfg(test)]
 use nalgebra::SVector;
@@ -9,8 +9,9 @@ use nalgebra::{SMatrix, SymmetricEigen};
 /// Velocity dimension of LocoMan: 6 floating-base + 18 joints.
 pub const NV: usize = 24;
 
-/// Rows of the contact Jacobian: 3 per foot, 4 feet (unused rows are zero).
-pub const CONTACT_ROWS: usize = 12;
+/// Rows of the contact Jacobian: 3 per contact point, four feet and two knee pads (unused rows
+/// are zero).
+pub const CONTACT_ROWS: usize = 18;
 
 /// `nv × nv`.
 pub type MatN = SMatrix<f64, NV, NV>;
@@ -283,6 +284,7 @@ macro_rules! pseudo_inverses {
 
 pseudo_inverses!(3, pinv3, dyn_pinv3, from_gram3);
 pseudo_inverses!(12, pinv12, dyn_pinv12, from_gram12);
+pseudo_inverses!(18, pinv18, dyn_pinv18, from_gram18);
 
 #[cfg(test)]
 mod tests {

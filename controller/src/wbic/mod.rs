@@ -17,7 +17,7 @@
 //!     Task { kind: TaskKind::TorsoPosition, target: TaskTarget::hold(Vector3::new(0.0, 0.0, 0.28)) },
 //!     Task { kind: TaskKind::TorsoOrientation, target: TaskTarget::hold_rotation(Matrix3::identity()) },
 //! ];
-//! let input = WbicInput { q: &q, v: &v, mode: ModeId::Stance, stance: [true; 4], tasks: &tasks };
+//! let input = WbicInput { q: &q, v: &v, mode: ModeId::Stance, stance: [true; 4], knees: [false; 2], tasks: &tasks };
 //! let out = wbic.tick(&input).unwrap();
 //! let fz: f64 = out.forces.iter().map(|f| f[2]).sum();
 //! assert!((fz - wbic.total_mass() * 9.81).abs() < 1e-3);
@@ -67,7 +67,7 @@ pub use hierarchy::{Hierarchy, TaskRows, MAX_TASKS};
 pub use linalg::{
     dyn_pinv12, dyn_pinv3, pinv12, pinv3, MassFactor, MatN, PinvTolerance, CONTACT_ROWS, NV,
 };
-pub use qp::{ContactQp, QpStatus};
+pub use qp::{ContactQp, QpStatus, MAX_CONTACTS};
 pub use tasks::{orientation_error, rotation_log, Task, TaskKind, TaskTarget};
 
 use locoman_description::Description;
@@ -139,6 +139,9 @@ pub struct WbicInput<'a> {
     pub mode: ModeId,
     /// Feet in stance (FR, FL, RR, RL): they form the contact constraint and carry forces.
     pub stance: [bool; 4],
+    /// Rear knee pads on the ground (RR, RL; kneeling in bimanual manipulation): contact
+    /// points like the feet.
+    pub knees: [bool; 2],
     /// Tasks, highest priority first (the contact constraint is always above them).
     pub tasks: &'a [Task],
 }
@@ -184,8 +187,12 @@ pub struct WbicOutput {
     pub tau: [f64; NUM_JOINTS],
     /// Ground reaction forces per foot, N, world frame (zero for swing feet).
     pub forces: [[f64; 3]; 4],
+    /// Ground reaction forces on the rear knee pads (RR, RL), N, world frame.
+    pub knee_forces: [[f64; 3]; 2],
     /// Stance feet of this tick.
     pub stance: [bool; 4],
+    /// Knee pads in contact this tick.
+    pub knees: [bool; 2],
     /// Floating-base relaxation `δ_t` (linear world, angular base frame).
     pub delta: [f64; 6],
     /// `q̈_cmd = q̄̈ + (δ, 0)`.
@@ -228,7 +235,9 @@ impl Default for WbicOutput {
             qd_des: [0.0; NUM_JOINTS],
             tau: [0.0; NUM_JOINTS],
             forces: [[0.0; 3]; 4],
+            knee_forces: [[0.0; 3]; 2],
             stance: [false; 4],
+            knees: [false; 2],
             delta: [0.0; 6],
             qdd_cmd: [0.0; NV],
             base_residual: 0.0,
@@ -248,9 +257,11 @@ impl Default for WbicOutput {
 const TRUNK: usize = 0;
 const FOOT0: usize = 1;
 const GRIPPER0: usize = 5;
+const KNEE0: usize = 7;
 /// The frames the WBIC's tasks and contacts use, in the order of their indices above.
-pub const FRAME_NAMES: [&str; 7] = {
+pub const FRAME_NAMES: [&str; 9] = {
     let e = locoman_description::END_EFFECTOR_FRAMES;
+    let k = locoman_description::KNEE_FRAMES;
     [
         locoman_description::TRUNK_FRAME,
         e[0],
@@ -259,6 +270,8 @@ pub const FRAME_NAMES: [&str; 7] = {
         e[3],
         e[4],
         e[5],
+        k[0],
+        k[1],
     ]
 };
 
@@ -280,8 +293,10 @@ pub struct Wbic {
     contact_jdot_v: SVector<f64, CONTACT_ROWS>,
     rows: Vec<TaskRows>,
     hierarchy: Hierarchy,
+    /// The QP on the four feet, and the one with the knee pads too (used when one is down).
     qp: ContactQp,
-    last_solved: Option<([bool; 4], [[f64; 3]; 4])>,
+    qp_knees: ContactQp,
+    last_solved: Option<([bool; MAX_CONTACTS], [[f64; 3]; MAX_CONTACTS])>,
     out: WbicOutput,
 }
 
@@ -331,10 +346,13 @@ impl Wbic {
         locoman_model::update(&model, &mut data, &q0, &[0.0; NV]);
         frames_init.update(&model, &data);
         let a_ff = Matrix6::from_fn(|r, c| data.mass_matrix[(r, c)]);
-        let jt_f =
-            SMatrix::<f64, 6, 12>::from_fn(|r, c| frames_init.jacobians[FOOT0 + c / 3][(c % 3, r)]);
+        let jt_f = SMatrix::<f64, 6, CONTACT_ROWS>::from_fn(|r, c| {
+            frames_init.jacobians[contact_frame(c / 3)][(c % 3, r)]
+        });
         let h_f = Vector6::from_fn(|r, _| data.bias[r]);
-        let qp = ContactQp::new(&config.qp, &a_ff, &jt_f, &h_f).map_err(WbicError::Setup)?;
+        let qp = ContactQp::new(&config.qp, 4, &a_ff, &jt_f, &h_f).map_err(WbicError::Setup)?;
+        let qp_knees = ContactQp::new(&config.qp, MAX_CONTACTS, &a_ff, &jt_f, &h_f)
+            .map_err(WbicError::Setup)?;
 
         let mut wbic = Wbic {
             data,
@@ -352,6 +370,7 @@ impl Wbic {
             rows: Vec::with_capacity(MAX_TASKS),
             hierarchy: Hierarchy::default(),
             qp,
+            qp_knees,
             last_solved: None,
             out: WbicOutput::default(),
             model,
@@ -369,13 +388,16 @@ impl Wbic {
                 target: TaskTarget::hold_rotation(Matrix3::identity()),
             },
         ];
-        wbic.tick(&WbicInput {
-            q: &q,
-            v: &[0.0; NV],
-            mode: ModeId::Stance,
-            stance: [true; 4],
-            tasks: &tasks,
-        })?;
+        for knees in [[false; 2], [true; 2]] {
+            wbic.tick(&WbicInput {
+                q: &q,
+                v: &[0.0; NV],
+                mode: ModeId::Stance,
+                stance: [true; 4],
+                knees,
+                tasks: &tasks,
+            })?;
+        }
         wbic.last_solved = None;
         wbic.out = WbicOutput::default();
         Ok(wbic)
@@ -410,12 +432,16 @@ impl Wbic {
     /// on (see [`ContactQp::set_load_limit`]); `[1.0; 4]` (the default) lifts the limit.
     pub fn set_load_limit(&mut self, fraction: [f64; 4]) {
         self.qp.set_load_limit(fraction);
+        self.qp_knees.set_load_limit(fraction);
     }
 
     /// Changes the QP's iteration limit (set-up time only: this allocates). A limit too small
     /// to converge exercises the fallback path.
     pub fn set_qp_iteration_limit(&mut self, max_iterations: u32) -> Result<(), WbicError> {
         self.qp
+            .set_max_iterations(max_iterations)
+            .map_err(WbicError::Setup)?;
+        self.qp_knees
             .set_max_iterations(max_iterations)
             .map_err(WbicError::Setup)
     }
@@ -452,17 +478,25 @@ impl Wbic {
             return Err(WbicError::MassMatrix);
         }
 
-        // Contact rows: linear rows of the stance feet's Jacobians.
+        // Contact rows: linear rows of the stance feet's Jacobians. The knee pads carry
+        // forces (the QP, eq. 8) but are not constraints here: a calf held at both its foot
+        // and its knee closes a chain per rear leg, and the two chains leave the trunk its
+        // sagittal motion only while the knee axes are exactly coaxial — a singular
+        // configuration that small asymmetries turn into near-zero singular values. With the
+        // feet as the constraint the trunk keeps its six degrees of freedom, and the mode's
+        // plan keeps the pads on the ground.
+        let contacts = contact_set(input);
         self.contact.fill(0.0);
         self.contact_jdot_v.fill(0.0);
         let mut contact_rows = 0;
-        for (k, _) in input.stance.iter().enumerate().filter(|(_, s)| **s) {
-            let J = &self.frames.jacobians[FOOT0 + k];
+        for (k, _) in contacts.iter().enumerate().take(4).filter(|(_, s)| **s) {
+            let f = contact_frame(k);
+            let J = &self.frames.jacobians[f];
             for a in 0..3 {
                 for c in 0..NV {
                     self.contact[(contact_rows, c)] = J[(a, c)];
                 }
-                self.contact_jdot_v[contact_rows] = self.frames.jdot_v[FOOT0 + k][a];
+                self.contact_jdot_v[contact_rows] = self.frames.jdot_v[f][a];
                 contact_rows += 1;
             }
         }
@@ -561,25 +595,32 @@ impl Wbic {
             h[r] += data.bias[r];
         }
         let a_ff = self.a.fixed_view::<6, 6>(0, 0).into_owned();
-        let jt_f =
-            SMatrix::<f64, 6, 12>::from_fn(|r, c| self.frames.jacobians[FOOT0 + c / 3][(c % 3, r)]);
+        let jt_f = SMatrix::<f64, 6, CONTACT_ROWS>::from_fn(|r, c| {
+            self.frames.jacobians[contact_frame(c / 3)][(c % 3, r)]
+        });
         let h_f = h.fixed_rows::<6>(0).into_owned();
-        let status = self.qp.solve(&a_ff, &jt_f, &h_f, input.stance);
+        let qp = if input.knees.iter().any(|k| *k) {
+            &mut self.qp_knees
+        } else {
+            &mut self.qp
+        };
+        let status = qp.solve(&a_ff, &jt_f, &h_f, &contacts);
+        let (solved, iterations) = (qp.forces, qp.iterations);
         let t3 = Instant::now();
-        let n_stance = input.stance.iter().filter(|s| **s).count();
+        let n_contacts = contacts.iter().filter(|s| **s).count();
         let (forces, fallback) = if status.is_solution() {
-            self.last_solved = Some((input.stance, self.qp.forces));
-            (self.qp.forces, None)
+            self.last_solved = Some((contacts, solved));
+            (solved, None)
         } else if status == QpStatus::NotRun {
-            ([[0.0; 3]; 4], None)
-        } else if let Some((s, f)) = self.last_solved.filter(|(s, _)| *s == input.stance) {
-            debug_assert_eq!(s, input.stance);
+            ([[0.0; 3]; MAX_CONTACTS], None)
+        } else if let Some((s, f)) = self.last_solved.filter(|(s, _)| *s == contacts) {
+            debug_assert_eq!(s, contacts);
             (f, Some(Fallback::LastSolved))
         } else {
-            let mut f = [[0.0; 3]; 4];
+            let mut f = [[0.0; 3]; MAX_CONTACTS];
             for (k, fk) in f.iter_mut().enumerate() {
-                if input.stance[k] {
-                    fk[2] = self.weight / n_stance as f64;
+                if contacts[k] {
+                    fk[2] = self.weight / n_contacts as f64;
                 }
             }
             (f, Some(Fallback::EqualShare))
@@ -603,8 +644,8 @@ impl Wbic {
             tau[r] += data.bias[r];
         }
         for (k, f) in forces.iter().enumerate() {
-            if input.stance[k] {
-                let J = &self.frames.jacobians[FOOT0 + k];
+            if contacts[k] {
+                let J = &self.frames.jacobians[contact_frame(k)];
                 for c in 0..NV {
                     tau[c] -= J[(0, c)] * f[0] + J[(1, c)] * f[1] + J[(2, c)] * f[2];
                 }
@@ -625,8 +666,10 @@ impl Wbic {
             out.qd_des[j] = self.hierarchy.qd[6 + j];
             out.tau[j] = tau[6 + j];
         }
-        out.forces = forces;
+        out.forces = [forces[0], forces[1], forces[2], forces[3]];
+        out.knee_forces = [forces[4], forces[5]];
         out.stance = input.stance;
+        out.knees = input.knees;
         for k in 0..6 {
             out.delta[k] = delta[k];
         }
@@ -634,7 +677,7 @@ impl Wbic {
         out.qdd_cmd.copy_from_slice(qdd_cmd.as_slice());
         out.base_residual = tau.fixed_rows::<6>(0).amax();
         out.qp_status = status;
-        out.qp_iterations = self.qp.iterations;
+        out.qp_iterations = iterations;
         out.fallback = fallback;
         for (i, r) in reports.iter_mut().enumerate().take(input.tasks.len()) {
             r.rank = self.hierarchy.ranks[i];
@@ -664,7 +707,9 @@ impl Wbic {
             cmd.qd_des[j] = out.qd_des[j];
             cmd.tau_ff[j] = out.tau[j].clamp(-self.tau_max[j], self.tau_max[j]);
             let (kp, kd) = if j < 12 {
-                let role = if out.stance[j / 3] {
+                let leg = j / 3;
+                let kneels = leg >= 2 && out.knees[leg - 2];
+                let role = if out.stance[leg] || kneels {
                     LegRole::Stance
                 } else {
                     LegRole::Swing
@@ -713,6 +758,22 @@ impl Wbic {
             });
         }
         Ok(())
+    }
+}
+
+/// The contact points of a tick: the stance feet, then the knee pads in contact.
+fn contact_set(input: &WbicInput) -> [bool; MAX_CONTACTS] {
+    let s = input.stance;
+    let k = input.knees;
+    [s[0], s[1], s[2], s[3], k[0], k[1]]
+}
+
+/// The frame of contact point `k` (feet 0..4, knee pads 4..6) in the WBIC's [`TaskFrames`].
+const fn contact_frame(k: usize) -> usize {
+    if k < 4 {
+        FOOT0 + k
+    } else {
+        KNEE0 + k - 4
     }
 }
 

@@ -1,18 +1,19 @@
 //! The contact-force QP of appendix eq. (7) on one persistent clarabel solver.
 //!
-//! Variables `x = (δ_t, f_FR, f_FL, f_RR, f_RL)`: the six floating-base acceleration relaxations
-//! (linear in the world, angular in the base frame, like `v`) and three world-frame force
-//! components per foot. The layout is fixed for all four feet so that the sparsity pattern never
+//! Variables `x = (δ_t, f_1 … f_n)`: the six floating-base acceleration relaxations (linear in
+//! the world, angular in the base frame, like `v`) and three world-frame force components per
+//! contact point: the four feet (FR, FL, RR, RL), and for a kneeling robot the two rear knee
+//! pads after them. The layout is fixed for all `n` points so that the sparsity pattern never
 //! changes and the solver is only ever updated:
 //!
 //! - objective `½xᵀPx` with `P = 2·diag(Q2, Q1·I₁₂)` (eq. 7's `fᵀQ1f + δᵀQ2δ`);
 //! - six equality rows, the floating-base part of the dynamics:
 //!   `A_ff δ − (J_cᵀ)_f f = −(A q̄̈ + b + g)_f`, where `A q̄̈` uses the whole mass matrix, so the
 //!   base–joint coupling is in;
-//! - six inequality rows per foot: `fz ≥ fz_min`, `μfz ± fx ≥ 0`, `μfz ± fy ≥ 0` (the friction
+//! - six inequality rows per point: `fz ≥ fz_min`, `μfz ± fx ≥ 0`, `μfz ± fy ≥ 0` (the friction
 //!   pyramid `W f ≥ 0`, flat ground with normal +z) and `fz ≤ fz_max`.
 //!
-//! A foot that is not in stance keeps its variables, but its columns in the equality rows are
+//! A point that is not in contact keeps its variables, but its columns in the equality rows are
 //! zero, so its force cannot act; it is reported as exactly zero.
 
 use clarabel::algebra::CscMatrix;
@@ -22,11 +23,13 @@ use clarabel::solver::{
 use nalgebra::{Matrix6, SMatrix, Vector6};
 
 use super::config::QpConfig;
+use super::linalg::CONTACT_ROWS;
 
-const NX: usize = 18;
+/// Most contact points a QP may have: four feet and two knee pads.
+pub const MAX_CONTACTS: usize = 6;
+const MAX_NX: usize = 6 + 3 * MAX_CONTACTS;
 const NEQ: usize = 6;
 const ROWS_PER_FOOT: usize = 6;
-const NROWS: usize = NEQ + 4 * ROWS_PER_FOOT;
 
 /// How the QP of one tick ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,7 +38,7 @@ pub enum QpStatus {
     Solved,
     /// Solved to clarabel's reduced accuracy; the forces are used.
     AlmostSolved,
-    /// No foot in stance: nothing to solve.
+    /// No point in contact: nothing to solve.
     NotRun,
     /// The iteration or time limit was reached.
     MaxIterations,
@@ -68,17 +71,20 @@ impl QpStatus {
 /// The persistent QP.
 pub struct ContactQp {
     solver: DefaultSolver<f64>,
+    /// Contact points (4 or [`MAX_CONTACTS`]) and variables (`6 + 3n`).
+    contacts: usize,
+    nx: usize,
     /// Nonzero values of the constraint matrix, in the solver's (column-major) order.
     a_values: Vec<f64>,
     /// Index into `a_values` of equality entry (row, column).
-    eq_index: [[usize; NX]; NEQ],
+    eq_index: [[usize; MAX_NX]; NEQ],
     b: Vec<f64>,
     fz_min: f64,
     fz_max: f64,
     /// Fraction of `fz_max` each foot may carry this tick ([`ContactQp::set_load_limit`]).
     load_limit: [f64; 4],
-    /// Forces of the last solve, world frame, per foot.
-    pub forces: [[f64; 3]; 4],
+    /// Forces of the last solve, world frame, per point (the first `contacts` are used).
+    pub forces: [[f64; 3]; MAX_CONTACTS],
     /// Relaxation of the last solve.
     pub delta: Vector6<f64>,
     pub status: QpStatus,
@@ -97,38 +103,40 @@ impl std::fmt::Debug for ContactQp {
 }
 
 impl ContactQp {
-    /// Sets the solver up. Its scaling (equilibration) is computed once from this first data, so
-    /// pass a representative state: the floating-base block of the mass matrix and the base rows
-    /// of the transposed contact Jacobian of a standing robot, and its gravity force.
+    /// Sets the solver up for `contacts` points (4 feet, or [`MAX_CONTACTS`] with the knee
+    /// pads). Its scaling (equilibration) is computed once from this first data, so pass a
+    /// representative state: the floating-base block of the mass matrix and the base rows of
+    /// the transposed contact Jacobian of a standing robot (the first `3 × contacts` columns),
+    /// and its gravity force.
     pub fn new(
         cfg: &QpConfig,
+        contacts: usize,
         a_ff: &Matrix6<f64>,
-        jt_f: &SMatrix<f64, 6, 12>,
+        jt_f: &SMatrix<f64, 6, CONTACT_ROWS>,
         h_f: &Vector6<f64>,
     ) -> Result<ContactQp, String> {
+        if !(1..=MAX_CONTACTS).contains(&contacts) {
+            return Err(format!("{contacts} contact points; 1 to {MAX_CONTACTS}"));
+        }
+        let nx = 6 + 3 * contacts;
+        let nrows = NEQ + contacts * ROWS_PER_FOOT;
         // P: diagonal, upper triangle.
-        let mut p_diag = [0.0; NX];
+        let mut p_diag = vec![0.0; nx];
         for (k, w) in cfg.relaxation_weight.iter().enumerate() {
             p_diag[k] = 2.0 * w;
         }
         for d in p_diag.iter_mut().skip(6) {
             *d = 2.0 * cfg.force_weight;
         }
-        let p = CscMatrix::new(
-            NX,
-            NX,
-            (0..=NX).collect(),
-            (0..NX).collect(),
-            p_diag.to_vec(),
-        );
+        let p = CscMatrix::new(nx, nx, (0..=nx).collect(), (0..nx).collect(), p_diag);
 
         // A: column by column.
         let mu = cfg.friction_coefficient;
         let mut colptr = vec![0usize];
         let mut rowval = Vec::new();
         let mut nzval = Vec::new();
-        let mut eq_index = [[0usize; NX]; NEQ];
-        for c in 0..NX {
+        let mut eq_index = [[0usize; MAX_NX]; NEQ];
+        for c in 0..nx {
             for (r, idx) in eq_index.iter_mut().enumerate() {
                 idx[c] = nzval.len();
                 rowval.push(r);
@@ -153,19 +161,19 @@ impl ContactQp {
             }
             colptr.push(nzval.len());
         }
-        let a = CscMatrix::new(NROWS, NX, colptr, rowval, nzval.clone());
-        let mut b = vec![0.0; NROWS];
+        let a = CscMatrix::new(nrows, nx, colptr, rowval, nzval.clone());
+        let mut b = vec![0.0; nrows];
         for r in 0..NEQ {
             b[r] = -h_f[r];
         }
-        for foot in 0..4 {
+        for foot in 0..contacts {
             let base = NEQ + ROWS_PER_FOOT * foot;
             b[base] = -cfg.fz_min;
             b[base + 5] = cfg.fz_max;
         }
         let cones = [
             SupportedConeT::ZeroConeT(NEQ),
-            SupportedConeT::NonnegativeConeT(4 * ROWS_PER_FOOT),
+            SupportedConeT::NonnegativeConeT(contacts * ROWS_PER_FOOT),
         ];
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
@@ -179,7 +187,7 @@ impl ContactQp {
             .iterative_refinement_enable(false)
             .build()
             .map_err(|e| format!("clarabel settings: {e}"))?;
-        let zero_q = [0.0; NX];
+        let zero_q = vec![0.0; nx];
         let mut solver = DefaultSolver::new(&p, &zero_q, &a, &b, &cones, settings)
             .map_err(|e| format!("clarabel setup: {e}"))?;
         // clarabel resets its root "solve" timer at the start of every solve, which drops the
@@ -192,13 +200,15 @@ impl ContactQp {
         }
         Ok(ContactQp {
             solver,
+            contacts,
+            nx,
             a_values: nzval,
             eq_index,
             b,
             fz_min: cfg.fz_min,
             fz_max: cfg.fz_max,
             load_limit: [1.0; 4],
-            forces: [[0.0; 3]; 4],
+            forces: [[0.0; 3]; MAX_CONTACTS],
             delta: Vector6::zeros(),
             status: QpStatus::NotRun,
             iterations: 0,
@@ -227,24 +237,31 @@ impl ContactQp {
             .map_err(|e| format!("clarabel settings: {e}"))
     }
 
+    /// The contact points this QP was set up for.
+    pub fn contacts(&self) -> usize {
+        self.contacts
+    }
+
     /// Solves eq. (7) for this tick. `a_ff` is the floating-base block of `A`, `jt_f` the base
-    /// rows of `J_cᵀ` for all four feet (columns of feet not in `stance` are ignored), `h_f` the
-    /// base rows of `A q̄̈ + b + g`. On success the forces and relaxation are in `self`; on
+    /// rows of `J_cᵀ` for every point (columns of points not in `stance` are ignored), `h_f` the
+    /// base rows of `A q̄̈ + b + g`, `stance` which points are in contact (the first
+    /// [`Self::contacts`] are read). On success the forces and relaxation are in `self`; on
     /// failure they are left as they were and the status says why.
     pub fn solve(
         &mut self,
         a_ff: &Matrix6<f64>,
-        jt_f: &SMatrix<f64, 6, 12>,
+        jt_f: &SMatrix<f64, 6, CONTACT_ROWS>,
         h_f: &Vector6<f64>,
-        stance: [bool; 4],
+        stance: &[bool; MAX_CONTACTS],
     ) -> QpStatus {
+        let stance = &stance[..self.contacts];
         if !stance.iter().any(|&s| s) {
             self.status = QpStatus::NotRun;
             self.iterations = 0;
             return self.status;
         }
         for r in 0..NEQ {
-            for c in 0..NX {
+            for c in 0..self.nx {
                 let v = if c < 6 {
                     a_ff[(r, c)]
                 } else if stance[(c - 6) / 3] {
@@ -271,7 +288,8 @@ impl ContactQp {
             for r in 1..5 {
                 self.b[base + r] = cone;
             }
-            let cap = self.fz_max * self.load_limit[foot];
+            let limit = self.load_limit.get(foot).copied().unwrap_or(1.0);
+            let cap = self.fz_max * limit;
             self.b[base + 5] = cap.max(self.fz_min + 1.0);
         }
         // Updates cannot fail: the pattern and sizes are the ones the solver was built with,
@@ -292,7 +310,7 @@ impl ContactQp {
             }
             for (foot, f) in self.forces.iter_mut().enumerate() {
                 for (a, fa) in f.iter_mut().enumerate() {
-                    *fa = if stance[foot] {
+                    *fa = if stance.get(foot) == Some(&true) {
                         sol.x[6 + 3 * foot + a]
                     } else {
                         0.0

@@ -74,6 +74,13 @@ pub const END_EFFECTOR_FRAMES: [&str; 6] = [
     "FL_gripper",
 ];
 
+/// The knee pads of the rear calves (RR, RL): contact spheres at the calf joints, on which the
+/// robot kneels in bimanual manipulation.
+pub const KNEE_FRAMES: [&str; 2] = ["RR_knee", "RL_knee"];
+
+/// Radius of a knee pad, m (`generate_urdf.py`'s `KNEE_RADIUS`).
+pub const KNEE_RADIUS: f64 = 0.015;
+
 /// Why a URDF could not be turned into a [`Description`]. Every variant names the element.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum Error {

@@ -129,10 +129,10 @@ fn every_link_and_body_inertia_is_physical() {
         let m = Matrix3::new(
             i.ixx, i.ixy, i.ixz, i.ixy, i.iyy, i.iyz, i.ixz, i.iyz, i.izz,
         );
-        if link.name.ends_with("_gripper") {
+        if link.name.ends_with("_gripper") || link.name.ends_with("_knee") {
             assert_eq!(
                 link.inertial.mass.value, 0.0,
-                "gripper frames carry no mass"
+                "gripper frames and knee pads carry no mass"
             );
             continue;
         }

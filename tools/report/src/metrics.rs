@@ -312,7 +312,13 @@ pub fn analyze_with_progress(
 
     let stance = stance_metrics(&data, &runs, opts, &mut warnings);
     let locomotion = locomotion_metrics(&data, &runs, &errors, opts);
-    let fall = detect_fall(&data.truth, opts);
+    // Bimanual manipulation sits the trunk up on purpose (nose up to its planned pitch).
+    let sitting: Vec<(i64, i64)> = runs
+        .iter()
+        .filter(|(state, _)| *state == FsmId::BimanualManipulation.code())
+        .map(|(_, span)| (span.start_us, span.end_us))
+        .collect();
+    let fall = detect_fall(&data.truth, opts, &sitting);
     let timing = timing_metrics(&data);
 
     let mut report = Report {
@@ -537,7 +543,13 @@ fn locomotion_metrics(
     out
 }
 
-fn detect_fall(truth: &[TruthSample], opts: &ReportOptions) -> Option<Fall> {
+/// The first fall. In the `sitting` spans (bimanual manipulation) the trunk may pitch nose up
+/// to 90° and beyond it by the tilt limit; roll, nose-down pitch and height count as always.
+fn detect_fall(
+    truth: &[TruthSample],
+    opts: &ReportOptions,
+    sitting: &[(i64, i64)],
+) -> Option<Fall> {
     let tilt = opts.fall_tilt_deg.to_radians();
     let level = STANDING_TILT_DEG.min(opts.fall_tilt_deg).to_radians();
     let hold_us = (UPRIGHT_HOLD_S * 1e6) as i64;
@@ -546,16 +558,23 @@ fn detect_fall(truth: &[TruthSample], opts: &ReportOptions) -> Option<Fall> {
     let mut upright = false;
     for x in truth {
         let Attitude { roll, pitch, .. } = x.attitude;
+        let sits = sitting.iter().any(|&(a, b)| (a..=b).contains(&x.t_us));
+        // Nose up is negative pitch; sitting allows it down to −90° − tilt.
+        let pitch_over = if sits {
+            pitch > tilt || pitch < -std::f64::consts::FRAC_PI_2 - tilt
+        } else {
+            pitch.abs() > tilt
+        };
         let violation = if x.p.z < opts.fall_height_m {
             Some(("height", x.p.z))
         } else if roll.abs() > tilt {
             Some(("roll", roll.to_degrees()))
-        } else if pitch.abs() > tilt {
+        } else if pitch_over {
             Some(("pitch", pitch.to_degrees()))
         } else {
             None
         };
-        let standing = roll.abs() <= level && pitch.abs() <= level;
+        let standing = roll.abs() <= level && (sits || pitch.abs() <= level);
         match violation {
             None if standing => {
                 let start = *since.get_or_insert(x.t_us);
@@ -624,11 +643,11 @@ mod tests {
         // Propped on its legs at 30° for 0.3 s, then lowered onto its belly.
         xs.extend((200..320).map(|i| truth(i as f64 * 0.0025, 0.16, 30.0)));
         xs.extend((320..400).map(|i| truth(i as f64 * 0.0025, 0.06, 0.0)));
-        assert_eq!(detect_fall(&xs, &opts), None);
+        assert_eq!(detect_fall(&xs, &opts, &[]), None);
         // Standing for 0.5 s, then tipping: a fall at the first tipped sample.
         xs.extend((400..600).map(|i| truth(i as f64 * 0.0025, 0.28, 0.0)));
         xs.extend((600..620).map(|i| truth(i as f64 * 0.0025, 0.27, 50.0)));
-        let fall = detect_fall(&xs, &opts).expect("a fall");
+        let fall = detect_fall(&xs, &opts, &[]).expect("a fall");
         assert_eq!((fall.time_s, fall.reason), (600.0 * 0.0025, "roll"));
     }
 
