@@ -87,6 +87,8 @@ pub struct MujocoBackend {
     effort: [f64; NUM_JOINTS],
     /// Dry friction per joint, N·m (message order).
     friction: [f64; NUM_JOINTS],
+    /// Position limits per joint, rad (message order), from the description.
+    joint_range: [[f64; 2]; NUM_JOINTS],
     /// Servo ticks between two goal writes to the Dynamixels.
     bus_period: u64,
     /// Servo ticks since the last reset.
@@ -134,6 +136,12 @@ impl MujocoBackend {
         }
         let data = MjData::new(Box::new(model));
         let servo = config.actuators.servo;
+        let mut joint_range = [[f64::NEG_INFINITY, f64::INFINITY]; NUM_JOINTS];
+        for j in desc.bodies.iter().filter_map(|b| b.joint.as_ref()) {
+            if let Some(r) = joint_range.get_mut(j.message_index) {
+                *r = [j.limits.lower, j.limits.upper];
+            }
+        }
         let mut backend = MujocoBackend {
             data,
             period_us: config.servo_period_us(),
@@ -143,6 +151,7 @@ impl MujocoBackend {
             gripper_servo: Servo::gripper(&servo),
             effort,
             friction: config.joint_friction(),
+            joint_range,
             bus_period: u64::from(config.period_ticks(servo.bus_rate_hz)),
             tick: 0,
             arm_goal: [0.0; 6],
@@ -162,30 +171,44 @@ impl MujocoBackend {
         Ok(backend)
     }
 
-    /// Puts the robot back in `pose` at the world origin, at rest, at time 0: torques off,
-    /// grippers closed (at the low end of their range), pushes cleared, the sensor models
-    /// re-seeded and their delay lines filled with the new state, so a reset run repeats
-    /// exactly (the seed's realisation stays).
+    /// Puts the robot back in `pose` at the seed's start pose (the world origin facing +x
+    /// without randomisation: [`Realization::start_position`], [`Realization::start_yaw`],
+    /// the joints offset by [`Realization::start_joint_offsets`] within their limits), resting
+    /// on the floor, at rest, at time 0: torques off, the arm servos holding their start
+    /// angles, grippers closed (at the low end of their range), pushes cleared, the sensor
+    /// models re-seeded and their delay lines filled with the new state, so a reset run
+    /// repeats exactly (the seed's realisation stays).
     pub fn reset(&mut self, pose: InitialPose) {
         self.data.reset();
         self.place_fingers([self.config.gripper_range[0]; 2]);
-        let orientation = match pose {
+        let upright = match pose {
             InitialPose::OnBack => [0.0, 1.0, 0.0, 0.0],
             InitialPose::Lying | InitialPose::Standing => [1.0, 0.0, 0.0, 0.0],
         };
-        self.set_state(
-            [0.0; 3],
-            orientation,
-            &pose_joints(pose),
-            &[0.0; NUM_JOINTS],
-        );
+        let mut orientation = [0.0; 4];
+        mju_mul_quat(&mut orientation, &self.realization.start_quat(), &upright);
+        let [x, y] = self.realization.start_position;
+        let q = self.start_joints(pose);
+        self.set_state([x, y, 0.0], orientation, &q, &[0.0; NUM_JOINTS]);
         self.lower_to_floor();
-        self.arm_goal.copy_from_slice(&pose_joints(pose)[12..]);
+        self.arm_goal.copy_from_slice(&q[12..]);
         self.tick = 0;
         self.clear_push();
         self.next_push = 0;
         self.diverged_at_us = None;
         self.fill_samples();
+    }
+
+    /// The joint angles `reset` starts `pose` at: the pose's, offset by the seed's draws and
+    /// kept within the joint limits (never beyond the nominal angle where that is outside
+    /// them). The lying calves, 0.008 rad inside their limit, often end on it.
+    pub fn start_joints(&self, pose: InitialPose) -> [f64; NUM_JOINTS] {
+        let mut q = pose_joints(pose);
+        for (k, q) in q.iter_mut().enumerate() {
+            let [lo, hi] = self.joint_range[k];
+            *q = (*q + self.realization.start_joint_offsets[k]).clamp(lo.min(*q), hi.max(*q));
+        }
+        q
     }
 
     /// Sets the base pose (position, m, and orientation w x y z, world frame) and the joint
@@ -252,7 +275,7 @@ impl MujocoBackend {
     }
 
     /// Height of the lowest point of the robot's geoms in the current kinematics, m.
-    fn lowest_robot_point(&self) -> f64 {
+    pub fn lowest_robot_point(&self) -> f64 {
         let model = self.data.model();
         (0..model.ffi().ngeom as usize)
             .filter(|&g| {

@@ -495,6 +495,21 @@ pub struct RandomizeConfig {
     /// Foot force gain error per foot, ± fraction around 1. Realistic 0.2 (uncalibrated
     /// sensors; an estimate).
     pub foot_force_gain: f64,
+    /// Start position on the floor, ± m in world x and in world y: where the robot is put
+    /// down (and where [`crate::MujocoBackend::reset`] puts it back). Realistic 0.05. On the
+    /// flat floor the place changes nothing physical; it exercises every measurement that
+    /// might assume the robot starts at the origin. The `cube` scene is carried with it
+    /// ([`SimConfig::cube_position`]).
+    pub start_position: f64,
+    /// Start heading about the vertical, ± rad around facing world +x. Realistic π (any
+    /// heading): the Go1's 6-axis IMU reports an arbitrary yaw at switch-on, and the
+    /// controller's world is the one it finds at its own reset. The `cube` scene turns with it.
+    pub start_yaw: f64,
+    /// Start angle of every leg and arm joint, ± rad around the [`InitialPose`]'s, kept
+    /// within the joint's limits (a nominal angle already on a limit stays there); the robot
+    /// is then lowered until its lowest geom touches the floor. Realistic 0.05 (≈ 3°: a robot
+    /// switched on where it was left, not in the exact pose).
+    pub start_joints: f64,
 }
 
 impl RandomizeConfig {
@@ -513,6 +528,9 @@ impl RandomizeConfig {
             acc_bias: 0.0,
             foot_force_offset: 0.0,
             foot_force_gain: 0.0,
+            start_position: 0.0,
+            start_yaw: 0.0,
+            start_joints: 0.0,
         }
     }
 
@@ -531,6 +549,9 @@ impl RandomizeConfig {
             acc_bias: 0.1,
             foot_force_offset: 10.0,
             foot_force_gain: 0.2,
+            start_position: 0.05,
+            start_yaw: std::f64::consts::PI,
+            start_joints: 0.05,
         }
     }
 }
@@ -590,8 +611,12 @@ pub struct SimConfig {
     /// What is around the robot: `"flat"` (the floor only) or `"cube"` (a cube on a table at
     /// [`SimConfig::cube_position`]). Default flat.
     pub scene: Scene,
-    /// Centre of the `cube` scene's cube, world m (x, y, z); the table under it is sized so
-    /// that the cube rests on it (top at z − 0.015), and a cube at z = 0.015 rests on the floor.
+    /// Centre of the `cube` scene's cube, m (x, y, z), in the robot's start frame: the world
+    /// frame when the robot starts at the origin facing +x. With a start pose drawn
+    /// ([`RandomizeConfig::start_position`], [`RandomizeConfig::start_yaw`]) the table and the
+    /// cube are placed in the drawn start frame ([`crate::Realization::start_to_world`]), so
+    /// they keep their place relative to the robot. The table under it is sized so that the
+    /// cube rests on it (top at z − 0.015), and a cube at z = 0.015 rests on the floor.
     /// Default [`DEFAULT_CUBE_POSITION`], within reach of the right gripper. Unused in the
     /// flat scene.
     pub cube_position: [f64; 3],
@@ -1066,6 +1091,24 @@ impl SimConfig {
                 r.foot_force_gain,
                 0.9,
                 "finite, 0 ..= 0.9",
+            ),
+            (
+                "randomize.start_position",
+                r.start_position,
+                10.0,
+                "finite, 0 ..= 10 m",
+            ),
+            (
+                "randomize.start_yaw",
+                r.start_yaw,
+                std::f64::consts::PI,
+                "finite, 0 ..= π rad",
+            ),
+            (
+                "randomize.start_joints",
+                r.start_joints,
+                0.2,
+                "finite, 0 ..= 0.2 rad",
             ),
         ] {
             if !(v.is_finite() && (0.0..=max).contains(&v)) {

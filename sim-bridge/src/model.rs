@@ -43,7 +43,7 @@ pub fn locoman_mjcf_with(
         gravity: config.gravity,
         floor_friction,
         floor_solref: real.floor_solref,
-        scene: scene::mjcf(config),
+        scene: scene::mjcf(config, real),
     };
     let opts = RobotMjcf {
         joint_armature: config.joint_armature().to_vec(),

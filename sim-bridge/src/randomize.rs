@@ -3,8 +3,12 @@
 //! uses. Every value is drawn uniformly in nominal ± half-width, always in the same order
 //! from the seed's own stream, so the same seed gives the same robot and world (and a range
 //! of 0 gives the nominal value exactly). `locoman-sim` logs the drawn values at start-up.
+//! Values added later are drawn after the earlier ones, so adding one leaves every earlier
+//! value of a seed as it was.
 
 use serde::Serialize;
+
+use locoman_robot::NUM_JOINTS;
 
 use crate::config::ChannelTicks;
 use crate::noise::Gaussian;
@@ -42,6 +46,13 @@ pub struct Realization {
     pub foot_force_offset: [f64; 4],
     /// Foot force gain per foot.
     pub foot_force_gain: [f64; 4],
+    /// Start position of the trunk on the floor, world x and y, m.
+    pub start_position: [f64; 2],
+    /// Start heading, rad about world z (0: facing +x).
+    pub start_yaw: f64,
+    /// Added to each joint's start angle, rad, message order (before the joint limits:
+    /// [`crate::MujocoBackend::reset`] keeps the angle within them).
+    pub start_joint_offsets: [f64; NUM_JOINTS],
 }
 
 impl Realization {
@@ -74,6 +85,9 @@ impl Realization {
         let acc_bias = three(&mut g, r.acc_bias);
         let foot_force_offset = std::array::from_fn(|_| g.symmetric(r.foot_force_offset));
         let foot_force_gain = std::array::from_fn(|_| 1.0 + g.symmetric(r.foot_force_gain));
+        let start_position = [g.symmetric(r.start_position), g.symmetric(r.start_position)];
+        let start_yaw = g.symmetric(r.start_yaw);
+        let start_joint_offsets = std::array::from_fn(|_| g.symmetric(r.start_joints));
         Realization {
             trunk_mass_delta,
             trunk_com_offset,
@@ -87,7 +101,31 @@ impl Realization {
             acc_bias,
             foot_force_offset,
             foot_force_gain,
+            start_position,
+            start_yaw,
+            start_joint_offsets,
         }
+    }
+
+    /// A point of the start frame (the world of a robot started at the origin facing +x) in
+    /// the world: turned by the start heading, moved by the start position.
+    pub fn start_to_world(&self, p: [f64; 3]) -> [f64; 3] {
+        let (s, c) = self.start_yaw.sin_cos();
+        let [x0, y0] = self.start_position;
+        [x0 + c * p[0] - s * p[1], y0 + s * p[0] + c * p[1], p[2]]
+    }
+
+    /// A world point in the start frame: the inverse of [`Realization::start_to_world`].
+    pub fn world_to_start(&self, p: [f64; 3]) -> [f64; 3] {
+        let (s, c) = self.start_yaw.sin_cos();
+        let [dx, dy] = [p[0] - self.start_position[0], p[1] - self.start_position[1]];
+        [c * dx + s * dy, -s * dx + c * dy, p[2]]
+    }
+
+    /// The start heading as a quaternion (w, x, y, z) about world z.
+    pub fn start_quat(&self) -> [f64; 4] {
+        let (s, c) = (0.5 * self.start_yaw).sin_cos();
+        [c, 0.0, 0.0, s]
     }
 }
 
@@ -104,6 +142,41 @@ mod tests {
         assert_ne!(a.trunk_mass_delta, b.trunk_mass_delta);
         assert_ne!(a.gyro_bias, b.gyro_bias);
         assert_ne!(a.foot_force_gain, b.foot_force_gain);
+        assert_ne!(a.start_position, b.start_position);
+        assert_ne!(a.start_yaw, b.start_yaw);
+        assert_ne!(a.start_joint_offsets, b.start_joint_offsets);
+    }
+
+    #[test]
+    fn the_start_pose_adds_to_the_draws_of_a_seed_and_changes_none_of_the_others() {
+        let with = Realization::draw(&SimConfig::realistic(3));
+        let mut c = SimConfig::realistic(3);
+        c.randomize.start_position = 0.0;
+        c.randomize.start_yaw = 0.0;
+        c.randomize.start_joints = 0.0;
+        let without = Realization::draw(&c);
+        assert_eq!(
+            Realization {
+                start_position: [0.0; 2],
+                start_yaw: 0.0,
+                start_joint_offsets: [0.0; NUM_JOINTS],
+                ..with
+            },
+            without
+        );
+        // The start frame: its origin at the start position, its x axis along the heading.
+        let o = with.start_to_world([0.0, 0.0, 0.2]);
+        assert_eq!(o, [with.start_position[0], with.start_position[1], 0.2]);
+        let x = with.start_to_world([1.0, 0.0, 0.0]);
+        let heading = (x[1] - o[1]).atan2(x[0] - o[0]);
+        assert!((heading - with.start_yaw).abs() < 1e-12);
+        let back = with.world_to_start(with.start_to_world([0.3, -0.2, 0.1]));
+        assert!(back
+            .iter()
+            .zip([0.3, -0.2, 0.1])
+            .all(|(a, b)| (a - b).abs() < 1e-12));
+        let [w, _, _, z] = with.start_quat();
+        assert!((2.0 * z.atan2(w) - with.start_yaw).abs() < 1e-12);
     }
 
     #[test]
@@ -130,6 +203,12 @@ mod tests {
                 .foot_force_gain
                 .iter()
                 .all(|k| (k - 1.0).abs() <= r.foot_force_gain));
+            assert!(d.start_position.iter().all(|x| x.abs() <= r.start_position));
+            assert!(d.start_yaw.abs() <= r.start_yaw);
+            assert!(d
+                .start_joint_offsets
+                .iter()
+                .all(|x| x.abs() <= r.start_joints));
         }
         let ideal = Realization::draw(&SimConfig::ideal());
         assert_eq!(ideal.trunk_mass_delta, 0.0);
@@ -139,5 +218,10 @@ mod tests {
         assert_eq!(ideal.latency_ticks, ChannelTicks::all(0));
         assert_eq!(ideal.foot_force_gain, [1.0; 4]);
         assert_eq!(ideal.gyro_bias, [0.0; 3]);
+        assert_eq!(ideal.start_position, [0.0; 2]);
+        assert_eq!(ideal.start_yaw, 0.0);
+        assert_eq!(ideal.start_joint_offsets, [0.0; NUM_JOINTS]);
+        assert_eq!(ideal.start_to_world([0.4, -0.15, 0.04]), [0.4, -0.15, 0.04]);
+        assert_eq!(ideal.start_quat(), [1.0, 0.0, 0.0, 0.0]);
     }
 }

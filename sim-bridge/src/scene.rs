@@ -5,12 +5,13 @@
 //! - `cube`: a 50 g cube of side [`CUBE_SIZE`] (a free body named [`CUBE`], reported in
 //!   `sim_truth_t`'s objects) resting on a fixed table, a box [`TABLE_SIZE`] wide whose top is
 //!   at the cube's bottom, centred under it, standing on the floor. The cube's centre is
-//!   [`crate::SimConfig::cube_position`]; its default puts it within reach of the right
-//!   gripper (docs/SIMULATION.md has the computation).
+//!   [`crate::SimConfig::cube_position`] in the robot's start frame (both turned with the
+//!   start heading, [`crate::Realization::start_to_world`]); its default puts it within
+//!   reach of the right gripper (docs/SIMULATION.md has the computation).
 
 use std::fmt::Write as _;
 
-use crate::{Scene, SimConfig};
+use crate::{Realization, Scene, SimConfig};
 
 /// Name of the cube's body, joint and geom in the `cube` scene.
 pub const CUBE: &str = "cube";
@@ -36,19 +37,21 @@ pub fn table_height(cube_position: [f64; 3]) -> f64 {
     }
 }
 
-/// The scene's MJCF elements (for the world body, after the robot).
-pub fn mjcf(config: &SimConfig) -> String {
+/// The scene's MJCF elements (for the world body, after the robot), placed in the start
+/// frame of `real`.
+pub fn mjcf(config: &SimConfig, real: &Realization) -> String {
     let mut xml = String::new();
     match config.scene {
         Scene::Flat => {}
         Scene::Cube => {
-            let [x, y, z] = config.cube_position;
+            let [x, y, z] = real.start_to_world(config.cube_position);
+            let [qw, qx, qy, qz] = real.start_quat();
             let h = table_height(config.cube_position);
             if h > 0.0 {
                 let [sx, sy] = TABLE_SIZE;
                 let _ = writeln!(
                     xml,
-                    "    <geom name=\"{TABLE}\" type=\"box\" size=\"{} {} {}\" pos=\"{x} {y} {}\"/>",
+                    "    <geom name=\"{TABLE}\" type=\"box\" size=\"{} {} {}\" pos=\"{x} {y} {}\" quat=\"{qw} {qx} {qy} {qz}\"/>",
                     sx / 2.0,
                     sy / 2.0,
                     h / 2.0,
@@ -60,7 +63,7 @@ pub fn mjcf(config: &SimConfig) -> String {
             let i = CUBE_MASS * CUBE_SIZE * CUBE_SIZE / 6.0;
             let _ = writeln!(
                 xml,
-                "    <body name=\"{CUBE}\" pos=\"{x} {y} {z}\">\n      <freejoint name=\"{CUBE}\"/>\n      \
+                "    <body name=\"{CUBE}\" pos=\"{x} {y} {z}\" quat=\"{qw} {qx} {qy} {qz}\">\n      <freejoint name=\"{CUBE}\"/>\n      \
                  <inertial pos=\"0 0 0\" mass=\"{CUBE_MASS}\" diaginertia=\"{i:e} {i:e} {i:e}\"/>\n      \
                  <geom name=\"{CUBE}\" type=\"box\" size=\"{s} {s} {s}\"/>\n    </body>"
             );

@@ -619,3 +619,72 @@ fn step_time_per_servo_tick() {
         0.0005 / tick
     );
 }
+
+/// The start pose is the seed's: the ideal profile starts exactly in the nominal pose at the
+/// origin facing +x; the realistic one where its draws put it (position, heading, joint
+/// offsets within the limits), resting on the floor in every pose, and a reset repeats it.
+#[test]
+fn the_robot_starts_in_the_seeds_start_pose_resting_on_the_floor() {
+    let desc = Description::locoman();
+    let limits = locoman_robot::limits::JointLimits::from_description(&desc).unwrap();
+    for pose in [
+        InitialPose::Lying,
+        InitialPose::Standing,
+        InitialPose::OnBack,
+    ] {
+        for config in [SimConfig::ideal(), SimConfig::realistic(4)] {
+            let mut sim = MujocoBackend::new(SimConfig {
+                initial_pose: pose,
+                ..config.clone()
+            })
+            .unwrap();
+            let real = *sim.realization();
+            let qpos = sim.data().qpos().to_vec();
+            let q: Vec<f64> = sim.index().qpos_adr.iter().map(|&a| qpos[a]).collect();
+            let nominal = locoman_sim::config::pose_joints(pose);
+            let yaw = 2.0 * qpos[6].atan2(qpos[3]);
+            let upside_down = pose == InitialPose::OnBack;
+            if config.randomize == locoman_sim::RandomizeConfig::none() {
+                assert_eq!(&qpos[..2], &[0.0, 0.0], "{pose:?}");
+                assert_eq!(q, nominal, "{pose:?}");
+                if !upside_down {
+                    assert_eq!(&qpos[3..7], &[1.0, 0.0, 0.0, 0.0], "{pose:?}");
+                }
+            } else {
+                assert_eq!(&qpos[..2], &real.start_position, "{pose:?}");
+                let r = &config.randomize;
+                for k in 0..18 {
+                    assert!(
+                        (q[k] - nominal[k]).abs() <= r.start_joints + 1e-15,
+                        "{pose:?} joint {k}: {} from {}",
+                        q[k],
+                        nominal[k]
+                    );
+                    let inside = (limits.q_min[k]..=limits.q_max[k]).contains(&q[k]);
+                    assert!(inside || q[k] == nominal[k], "{pose:?} joint {k}: {}", q[k]);
+                }
+                assert!(q != nominal, "{pose:?}: no joint offset");
+                if !upside_down {
+                    let e = (yaw - real.start_yaw + std::f64::consts::PI)
+                        .rem_euclid(std::f64::consts::TAU)
+                        - std::f64::consts::PI;
+                    assert!(
+                        e.abs() < 1e-12,
+                        "{pose:?}: yaw {yaw} for {}",
+                        real.start_yaw
+                    );
+                }
+            }
+            // Resting on the floor: its lowest geom touches it.
+            let lowest = sim.lowest_robot_point();
+            assert!(lowest.abs() < 1e-9, "{pose:?}: lowest geom at {lowest} m");
+            // A reset puts it back there.
+            let before = sim.data().qpos().to_vec();
+            for _ in 0..50 {
+                sim.step().unwrap();
+            }
+            sim.reset(pose);
+            assert_eq!(sim.data().qpos().to_vec(), before, "{pose:?}");
+        }
+    }
+}

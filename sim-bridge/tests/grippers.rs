@@ -13,7 +13,7 @@ use locoman_model::{center_of_mass, forward_kinematics, Data, Model};
 use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
 use locoman_sim::gripper::{JAW_GAP, PARALLEL_OPENING};
 use locoman_sim::scene::CUBE_SIZE;
-use locoman_sim::{InitialPose, MujocoBackend, Scene, SimConfig};
+use locoman_sim::{InitialPose, MujocoBackend, Realization, Scene, SimConfig};
 use locoman_types::locoman::sim_truth_t;
 use mujoco_rs::prelude::*;
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
@@ -185,7 +185,8 @@ fn a_grasp_is_contact_the_cube_rises_with_the_closed_gripper_and_falls_when_it_o
         // table under it.
         let mut truth = sim_truth_t::default();
         ready(profile.clone()).ground_truth(&mut truth);
-        let at = truth.gripper_position[0];
+        // The cube is placed in the robot's start frame.
+        let at = Realization::draw(&profile).world_to_start(truth.gripper_position[0]);
         let mut sim = ready(SimConfig {
             scene: Scene::Cube,
             cube_position: at,

@@ -5,9 +5,10 @@
 //! (their poses in the simulator's truth, `sim_truth_t`) and drives the gripper with what the
 //! teleop sends: one-shot `ee_delta` increments of at most [`MAX_STEP`], at most one message
 //! every [`MESSAGE_PERIOD`], and `gripper_command`. Each increment is a displacement measured
-//! on the truth (the gripper's goal minus where it is), which needs no frame alignment: the
-//! mode's world differs from the simulator's by the estimator's heading error, a fraction of a
-//! degree, which the next look corrects. After each increment it waits for the gripper to
+//! on the truth (the gripper's goal minus where it is), turned into the robot's heading: the
+//! mode's world faces where the trunk faced when the mode began (the simulator's world is
+//! wherever the seed put the robot down), up to the estimator's heading error, a fraction of
+//! a degree, which the next look corrects. After each increment it waits for the gripper to
 //! settle before it looks again, as a person would.
 //!
 //! The grasp, once the mode is in HOLD: open the gripper, turn it about the vertical so its
@@ -140,6 +141,8 @@ pub struct GraspOperator {
     let_go: Option<Vector3<f64>>,
     /// Where the cube rested when HOLD began.
     pub rest: Option<Vector3<f64>>,
+    /// The trunk's heading in the simulator's world when HOLD began, rad: the mode's world's.
+    heading: f64,
     /// When each phase began, s.
     pub phases: Vec<(f64, Phase)>,
     /// Every message sent, with its time (s) and the phase it was sent in.
@@ -167,6 +170,7 @@ impl Default for GraspOperator {
             opening: 0.0,
             let_go: None,
             rest: None,
+            heading: 0.0,
             phases: Vec::new(),
             sent: Vec::new(),
             increments: 0,
@@ -197,9 +201,14 @@ impl GraspOperator {
         self.phases.iter().find(|p| p.1 == phase).map(|p| p.0)
     }
 
-    fn message(&mut self, t: f64, delta: [f64; 6]) -> user_command_t {
+    /// The message of an increment `delta` in the simulator's world (sent in the mode's).
+    fn message(&mut self, t: f64, mut delta: [f64; 6]) -> user_command_t {
         self.seq += 1;
         if delta != [0.0; 6] {
+            let (s, c) = self.heading.sin_cos();
+            let [x, y] = [delta[0], delta[1]];
+            delta[0] = c * x + s * y;
+            delta[1] = -s * x + c * y;
             self.increments += 1;
             self.last_increment = t;
         }
@@ -283,6 +292,8 @@ impl GraspOperator {
                     return None;
                 }
                 self.rest = Some(cube);
+                let trunk_x = quat(truth.orientation) * Vector3::x();
+                self.heading = trunk_x.y.atan2(trunk_x.x);
                 self.opening = 1.0;
                 self.enter(Phase::Open, t);
                 Some(self.message(t, [0.0; 6]))

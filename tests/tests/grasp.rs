@@ -170,15 +170,16 @@ fn the_right_gripper_grasps_the_cube_lifts_it_10_cm_and_holds_it_5_s() {
     f.print();
     f.at_least("held", 1.0);
     f.at_most("damped", 0.0);
-    // Seeds 1-10 measured: the rise 99.8 … 101.9 mm (the operator stops lifting within 2 mm
-    // of 10 cm), the cube's centre 5.9 … 6.5 mm from the gripper frame (where it was put:
-    // 2.5 mm toward the finger, 5 mm below the frame, pushed against the fixed jaw as the finger
-    // closes), moving in the hand by at most 0.06 mm; the trunk at least 0.297 m high.
+    // Seeds 1-5 measured (start pose drawn per seed): the rise 99.5 … 101.7 mm (the operator
+    // stops lifting within 2 mm of 10 cm), the cube's centre 5.9 … 6.4 mm from the gripper
+    // frame (where it was put: 2.5 mm toward the finger, 5 mm below the frame, pushed against
+    // the fixed jaw as the finger closes), moving in the hand by at most 0.06 mm; the trunk at
+    // least 0.297 m high.
     f.at_least("lowest rise in the hold", 0.099);
     f.at_most("highest rise in the hold", 0.103);
     f.at_most("cube-gripper distance", 0.008);
     f.at_most("cube-gripper distance spread", 0.0005);
-    // Tipped by the squeeze (locoman_tests::grasp): 11.2 … 12.7° over seeds 1-5.
+    // Tipped by the squeeze (locoman_tests::grasp): 11.1 … 12.5° over seeds 1-5.
     f.at_most("cube tilt", 14.0);
     f.at_least("lowest trunk height from HOLD", 0.29);
     f.at_most("refusals", 0.0);
@@ -327,8 +328,8 @@ fn the_manipulation_tour_grasps_holds_and_puts_back_the_cube() {
         ],
     );
     f.print();
-    // Measured: the rise 100.0 … 101.1 mm, the cube 6.1 mm from the gripper frame, back flat
-    // on its table 6.1 mm from where it rested, the gripper 0.36 m from it at the end; 3.20 m
+    // Measured: the rise 100.7 … 101.5 mm, the cube 6.0 mm from the gripper frame, back flat
+    // on its table 6.0 mm from where it rested, the gripper 0.36 m from it at the end; 3.20 m
     // trotted.
     f.at_least("modes in order", 1.0);
     f.at_most("damped", 0.0);

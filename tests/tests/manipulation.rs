@@ -332,14 +332,16 @@ fn three_legged_sweep(name: &str, text: &str, left: bool, seconds: f64, effector
     f.at_most("watchdog trips", 0.0);
     // The figures are 1 cm, 5°, torso 1 cm, estimator 5 mm and 1°; the limits here
     // stand near what was measured over the 20 seeds (worst, foot / gripper).
-    f.at_most("tracking error", 0.01); // worst 4.1 / 7.4 mm
+    f.at_most("tracking error", 0.01); // worst 4.1 / 7.3 mm
     if gripper {
         f.at_most("orientation error", 3.5); // worst 1.7°
     }
     f.at_most("torso drift", 0.002); // worst 0.9 / 0.4 mm
     f.at_most("estimator position error", 0.004); // worst 1.9 mm
     f.at_most("estimator angle error", 0.7); // worst 0.36°
-    f.at_most("commanded torque step", 6.0); // worst 2.2 / 2.7 N·m (the trot's bound: 25)
+                                             // Worst 4.5 N·m (seed 11) since the start pose is drawn per seed, 2.2 / 2.7 before; the
+                                             // trot's bound is 25.
+    f.at_most("commanded torque step", 6.0);
 }
 
 #[test]
@@ -506,7 +508,7 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     f.at_most("damped", 0.0);
     f.at_most("watchdog trips", 0.0);
     // Not yet the 5° asked for: the gripper swings with the calf it rides on at each of that
-    // leg's touch-downs (worst 13.7°, 6.8° on the best seed; 9.4° with the ideal profile).
+    // leg's touch-downs (worst 13.8°, 6.7° on the best seed; 9.4° with the ideal profile).
     f.at_most("gripper orientation deviation", 20.0);
     f.at_least("distance trotted", 5.0);
     // Plain trot's limits (tests/sweeps.rs) but for the RMS forward error: worst 0.045 m/s
@@ -514,7 +516,7 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     f.abs_at_most("mean forward error", 0.008); // worst −6.1 mm/s
     f.at_most("RMS forward error", 0.07); // worst 0.046 m/s
     f.at_most("RMS lateral error", 0.14); // worst 0.126 m/s
-    f.at_most("commanded torque step", 25.0); // worst 19.4 N·m
+    f.at_most("commanded torque step", 25.0); // worst 19.7 N·m
 }
 
 #[test]

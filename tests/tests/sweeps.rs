@@ -13,7 +13,7 @@
 use std::path::Path;
 
 use locoman_report::Report;
-use locoman_sim::Push;
+use locoman_sim::{Push, Realization, SimConfig};
 use locoman_tests::closed_loop::{ClosedLoop, CommandLoss, ControllerRun, Outcome};
 use locoman_tests::sweep::{recovery, seeds, truth_series, Figures};
 use locoman_tests::timeline::{largest_step, Timeline};
@@ -128,10 +128,10 @@ fn trotting_at_0_3_m_s_tracks_velocity_over_10_seeds() {
     f.print();
     f.at_least("upright", 1.0);
     f.abs_at_most("mean forward error", 0.008); // worst −3.4 mm/s
-    f.at_most("RMS forward error", 0.045); // worst 0.022 m/s
+    f.at_most("RMS forward error", 0.045); // worst 0.031 m/s (0.022 before the drawn start pose)
                                            // The trot sways sideways at the gait frequency: the RMS lateral error is mostly that.
-    f.at_most("RMS lateral error", 0.14); // worst 0.070 m/s
-    f.abs_at_most("lateral drift", 0.025); // worst −12 mm
+    f.at_most("RMS lateral error", 0.14); // worst 0.084 m/s
+    f.abs_at_most("lateral drift", 0.025); // worst 17 mm (−12 before the drawn start pose)
                                            // Torque continuity through stand-up → stance → locomotion → stance and every contact
                                            // switch: the stand-up's command is blended out, a foot's load ramps with the gait.
                                            // Ideal sensors: 9 N·m. Realistic: a thigh's torque jumps by up to 19 N·m once per gait
@@ -209,9 +209,9 @@ fn trotting_in_place_is_stable_for_30_s_over_10_seeds() {
     f.at_least("evaluated", 28.0);
     f.at_least("upright", 1.0);
     f.at_most("gave up", 0.0);
-    f.abs_at_most("lateral drift", 0.06); // worst −28 mm in 29 s
+    f.abs_at_most("lateral drift", 0.06); // worst 32 mm in 29 s
     f.abs_at_most("mean forward error", 0.003); // worst −1.1 mm/s
-    f.at_most("RMS forward error", 0.035); // worst 0.015 m/s
+    f.at_most("RMS forward error", 0.035); // worst 0.026 m/s (0.015 before the drawn start pose)
 }
 
 #[test]
@@ -240,17 +240,25 @@ fn the_estimator_drifts_little_over_a_1_m_trot_over_10_seeds() {
     }
     f.print();
     f.at_least("upright", 1.0);
-    f.at_most("final position error", 0.03); // worst 15 mm
-    f.at_most("velocity RMS error", 0.04); // worst 0.019 m/s
+    f.at_most("final position error", 0.03); // worst 13 mm
+    f.at_most("velocity RMS error", 0.04); // worst 0.027 m/s (0.019 before the drawn start pose)
 }
 
-/// A sideways push of `impulse` N·s (over 0.1 s) at `at` s.
-fn sideways_push(at: f64, impulse: f64) -> Push {
+/// A sideways push of `impulse` N·s (over 0.1 s) at `at` s, toward the left of a robot that
+/// faces `heading` (rad, world): the start heading the seed drew, which the trot keeps.
+fn sideways_push(at: f64, impulse: f64, heading: f64) -> Push {
+    let (s, c) = heading.sin_cos();
+    let f = impulse / 0.1;
     Push {
         at,
-        force: [0.0, impulse / 0.1, 0.0],
+        force: [-s * f, c * f, 0.0],
         duration: 0.1,
     }
+}
+
+/// The heading the robot of `sim` starts with, rad (world).
+fn start_heading(sim: &SimConfig) -> f64 {
+    Realization::draw(sim).start_yaw
 }
 
 /// Standing: back within 1 cm of the nominal height and 2° of level. Trotting: within the
@@ -279,7 +287,8 @@ fn after_a_6_n_s_push_standing_and_trotting_the_trunk_recovers_over_10_seeds() {
         let o = f.run(seed, |sim, log| {
             let mut run = closed_loop(sim, scenario, 15.0, log);
             // 6 N·s: the trunk's velocity jumps by about 0.5 m/s.
-            run.sim.pushes = vec![sideways_push(4.0, 6.0), sideways_push(10.0, 6.0)];
+            let h = start_heading(&run.sim);
+            run.sim.pushes = vec![sideways_push(4.0, 6.0, h), sideways_push(10.0, 6.0, h)];
             run
         });
         let r = o.report(NOMINAL);
@@ -307,10 +316,10 @@ fn after_a_6_n_s_push_standing_and_trotting_the_trunk_recovers_over_10_seeds() {
     }
     f.print();
     f.at_least("upright", 1.0);
-    f.at_most("stand: max height deviation", 0.01); // worst 4.1 mm
-    f.at_most("stand: max tilt", 6.0); // worst 3.1°
-    f.at_most("stand: recovered after", 0.6); // worst 0.29 s
-    f.at_most("trot: max height deviation", 0.07); // worst 36 mm
+    f.at_most("stand: max height deviation", 0.01); // worst 3.6 mm
+    f.at_most("stand: max tilt", 6.0); // worst 3.0°
+    f.at_most("stand: recovered after", 0.6); // worst 0.27 s
+    f.at_most("trot: max height deviation", 0.07); // worst 35 mm
     f.at_most("trot: max tilt", 20.0); // worst 9.9°
                                        // Elliptic friction cones (feet that stick instead of creeping): worst 2.1 s on seed 2,
                                        // 1.15 s on the others (0.57 s with MuJoCo's default pyramidal cones).
@@ -332,20 +341,30 @@ fn push_limit(seed: u64, f: &Figures, trotting: bool) -> (f64, Option<f64>) {
         STANCE
     };
     let duration = first_at + every * LEVELS as f64;
-    let pushes: Vec<Push> = (0..LEVELS)
-        .map(|k| sideways_push(first_at + every * k as f64, FIRST + STEP * k as f64))
-        .collect();
+    let pushes = |heading: f64| -> Vec<Push> {
+        (0..LEVELS)
+            .map(|k| {
+                sideways_push(
+                    first_at + every * k as f64,
+                    FIRST + STEP * k as f64,
+                    heading,
+                )
+            })
+            .collect()
+    };
+    let mut pushed = Vec::new();
     let o = f.run(seed, |sim, log| {
         let mut run = closed_loop(sim, scenario, duration, log);
-        run.sim.pushes = pushes.clone();
+        pushed = pushes(start_heading(&run.sim));
+        run.sim.pushes = pushed.clone();
         run.stop_on_fall = true;
         run
     });
     let series = truth_series(&o.log);
     let band = if trotting { TROT_BAND } else { STAND_BAND };
     let mut survived = 0.0;
-    for p in &pushes {
-        let impulse = p.force[1] * p.duration;
+    for p in &pushed {
+        let impulse = p.force[0].hypot(p.force[1]) * p.duration;
         let r = recovery(&series, p.at, p.at + every - 0.05, NOMINAL, band);
         let fell = series.last().is_none_or(|x| x.t < p.at + every - 0.1);
         if fell || r.recovered_after_s.is_none_or(|t| t > 2.0) {
@@ -390,8 +409,8 @@ fn the_largest_sideways_push_survived_standing_and_trotting_is_found_over_10_see
     f.at_most("stand: first failed", 19.0);
     f.at_most("trot: first failed", 19.0);
     // … above the 6 N·s of the recovery test.
-    f.at_least("stand: largest recovered", 5.0); // least 6 N·s (most 8)
-                                                 // Elliptic friction cones: least 4 N·s on seed 5 (4 to 13 over the seeds; 8 with the
+    f.at_least("stand: largest recovered", 5.0); // least 6 N·s (most 7)
+                                                 // Elliptic friction cones: least 4 N·s on seed 5 (4 to 16 over the seeds; 8 with the
                                                  // pyramidal default, whose feet crept sideways under the push).
     f.at_least("trot: largest recovered", 3.0); // least 4 N·s
 }
@@ -436,7 +455,7 @@ fn losing_10_percent_of_commands_trips_no_watchdog_over_10_seeds() {
     f.at_least("lost", 9.0);
     f.at_most("lost", 11.0);
     f.at_most("watchdog trips", 0.0);
-    f.at_most("RMS forward error", 0.045); // worst 0.022 m/s (no loss: 0.022)
+    f.at_most("RMS forward error", 0.045); // worst 0.030 m/s (no loss: 0.031)
 }
 
 #[test]
@@ -495,7 +514,7 @@ fn bursts_of_lost_commands_just_under_the_watchdog_time_trip_nothing_over_10_see
         "no burst of {MAX_BURST} in any seed"
     );
     f.at_most("watchdog trips", 0.0);
-    f.at_most("RMS forward error", 0.05); // worst 0.023 m/s
+    f.at_most("RMS forward error", 0.05); // worst 0.034 m/s (0.023 before the drawn start pose)
 }
 
 /// Runs `first` until `kill_after` answered states, leaves the robot without a controller for
@@ -599,7 +618,7 @@ fn a_controller_killed_in_stance_or_mid_trot_leaves_the_robot_damping_within_45_
         f.at_most(c, 50.0);
     }
     f.at_most("stance: back in stance after re-arming", 3.0); // worst 2.0 s (the stand-up)
-    f.at_most("trot: back in stance after re-arming", 8.0); // worst 6.0 s (righting, then the stand-up)
+    f.at_most("trot: back in stance after re-arming", 8.0); // worst 6.2 s (righting, then the stand-up)
     for c in ["stance: final height error", "trot: final height error"] {
         f.at_most(c, 0.007); // worst 3.4 mm
     }
@@ -651,7 +670,7 @@ fn lying_on_its_back_the_robot_rights_itself_and_stands_up_over_10_seeds() {
     f.at_most("final tilt", 1.5); // worst 0.69°
                                   // Through righting, rise and the hand-over to the WBIC.
     f.at_most("feed-forward torque step", 1.0); // worst 0.35 N·m
-    f.at_most("commanded torque step", 7.5); // worst 3.6 N·m
+    f.at_most("commanded torque step", 7.5); // worst 5.3 N·m (3.6 before the drawn start pose)
 }
 
 #[test]
