@@ -329,7 +329,7 @@ fn the_manipulation_tour_grasps_holds_and_puts_back_the_cube() {
     );
     f.print();
     // Measured: the rise 100.7 … 101.5 mm, the cube 6.0 mm from the gripper frame, back flat
-    // on its table 6.0 mm from where it rested, the gripper 0.36 m from it at the end; 3.20 m
+    // on its table 6.0 mm from where it rested, the gripper 0.36 m from it at the end; 3.19 m
     // trotted.
     f.at_least("modes in order", 1.0);
     f.at_most("damped", 0.0);

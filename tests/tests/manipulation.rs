@@ -507,16 +507,19 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     f.at_least("entered and returned", 1.0);
     f.at_most("damped", 0.0);
     f.at_most("watchdog trips", 0.0);
-    // Not yet the 5° asked for: the gripper swings with the calf it rides on at each of that
-    // leg's touch-downs (worst 13.8°, 6.7° on the best seed; 9.4° with the ideal profile).
-    f.at_most("gripper orientation deviation", 20.0);
+    // The 5°: worst 4.5 / 4.8° (right / left; 13.8° before the arm's goals were
+    // solved for the measured torso, docs/MANIPULATION.md). What is left is mostly the IMU's yaw
+    // drift (the target is held in the Kalman filter's world, whose yaw drifts with the
+    // IMU's, up to 3° over the 26 s) and the trunk's roll in the trot.
+    f.at_most("gripper orientation deviation", 5.0);
+    // Least 5.005 m (seed 11; 26 s at 0.2 m/s is 5.2 m): that seed trots 7.6 mm/s slow.
     f.at_least("distance trotted", 5.0);
-    // Plain trot's limits (tests/sweeps.rs) but for the RMS forward error: worst 0.045 m/s
-    // here against 0.022 in plain trot at 0.3 m/s.
-    f.abs_at_most("mean forward error", 0.008); // worst −6.1 mm/s
-    f.at_most("RMS forward error", 0.07); // worst 0.046 m/s
-    f.at_most("RMS lateral error", 0.14); // worst 0.126 m/s
-    f.at_most("commanded torque step", 25.0); // worst 19.7 N·m
+    // Plain trot's limits (tests/sweeps.rs) but for the RMS forward error: worst 0.042 m/s
+    // here against 0.031 in plain trot at 0.3 m/s.
+    f.abs_at_most("mean forward error", 0.008); // worst −7.6 mm/s (−6.1 before)
+    f.at_most("RMS forward error", 0.07); // worst 0.042 m/s
+    f.at_most("RMS lateral error", 0.14); // worst 0.090 m/s
+    f.at_most("commanded torque step", 25.0); // worst 18.1 N·m
 }
 
 #[test]

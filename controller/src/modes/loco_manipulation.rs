@@ -2,7 +2,11 @@
 //! filter, the operator's velocity) while the side's gripper holds a world orientation and the
 //! other arm stays stowed. Tasks in priority order: torso position, torso orientation, the
 //! swing feet, the gripper's orientation, the other arm's stowed angles. Gains:
-//! `[wbic.modes.loco_manipulation]` (Table VI loco-manipulation: swing legs 20 / 0.8).
+//! `[wbic.modes.loco_manipulation]` (Table VI loco-manipulation's stance legs; swing legs
+//! 60 / 2 and the gripper orientation task 400 / 40, raised for the gripper). The leg the arm
+//! rides on swings `manipulation.loco_swing_height` high. The arm's goals are solved for the
+//! gripper's target with the torso where it is, lead by their rate and offset by the arm's
+//! torque over the servos' stiffness ([`ModeHooks::finish`], docs/MANIPULATION.md).
 //!
 //! ```text
 //!  STANCE ─► UNFOLD (arm to manipulation.loco_arm, four feet) ─► ORIENT (gripper orientation
@@ -122,7 +126,10 @@ impl LocoManipulation {
             }
             LocoStage::Trot => {
                 let yaw = self.R.euler_angles().2;
-                self.loco = Some(Locomotion::enter(ctx.cfg, self.p, yaw));
+                let mut loco = Locomotion::enter(ctx.cfg, self.p, yaw);
+                loco.swing_height[self.side.front_leg().index()] =
+                    ctx.cfg.manipulation.loco_swing_height;
+                self.loco = Some(loco);
             }
             LocoStage::Stow => {
                 self.arm_from = self.measured_arm(ctx);
@@ -135,6 +142,42 @@ impl LocoManipulation {
             }
             LocoStage::Unfold | LocoStage::Done => {}
         }
+    }
+
+    /// The arm's goal angles that hold the gripper at its target with the torso and the legs
+    /// where they are (estimate and measured joints). The WBIC's own goals assume the torso
+    /// reaches its target too, which a trotting torso does not (it rolls by a few degrees each
+    /// step): its goals leave the gripper rolled with it. Two Newton steps from the WBIC's
+    /// goals (finite-difference Jacobian of the arm's three joints, full rank at the
+    /// loco-manipulation pose).
+    fn arm_goal_from_measured_torso(&self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) {
+        let arm = self.side.arm();
+        let a = arm.first_joint();
+        let R_WB = *ctx.estimate.orientation.to_rotation_matrix().matrix();
+        let mut q = ctx.state.q;
+        q[a..a + 3].copy_from_slice(&cmd.q_des[a..a + 3]);
+        let mut rotation = |q: &[f64; 18]| {
+            let pose = ctx.reach.pose(Effector::Gripper(arm), q);
+            Rotation3::from_matrix_unchecked(R_WB * pose.rotation)
+        };
+        const H: f64 = 1e-6;
+        for _ in 0..2 {
+            let R = rotation(&q);
+            let e = (self.R_target * R.inverse()).scaled_axis();
+            let mut J = nalgebra::Matrix3::zeros();
+            for i in 0..3 {
+                let mut qh = q;
+                qh[a + i] += H;
+                J.set_column(i, &((rotation(&qh) * R.inverse()).scaled_axis() / H));
+            }
+            let Some(dq) = J.lu().solve(&e) else {
+                return;
+            };
+            for i in 0..3 {
+                q[a + i] += dq[i];
+            }
+        }
+        cmd.q_des[a..a + 3].copy_from_slice(&q[a..a + 3]);
     }
 
     fn duration(&self, ctx: &TickContext<'_>) -> f64 {
@@ -263,14 +306,24 @@ impl ModeHooks for LocoManipulation {
         step
     }
 
-    /// Stance once the arm is stowed.
+    /// The manipulating arm's goals: while trotting solved for the torso where it is
+    /// (`arm_goal_from_measured_torso`), in every stage led by their rate and offset by the
+    /// torque over the servos' stiffness; stance once the arm is stowed.
     fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
-        // The arm's servos take their goals late (bus period and latency) while the calf
-        // they ride on swings: lead the goal by its rate.
-        let lead = ctx.cfg.manipulation.arm_lead_time;
         let a = self.side.arm().first_joint();
-        for j in a..a + 3 {
-            cmd.q_des[j] += cmd.qd_des[j] * lead;
+        if self.stage == LocoStage::Trot {
+            self.arm_goal_from_measured_torso(ctx, cmd);
+        }
+        let m = &ctx.cfg.manipulation;
+        for (i, j) in (a..a + 3).enumerate() {
+            // The arm's servos take their goals late (bus period and latency) while the calf
+            // they ride on swings: lead the goal by its rate.
+            cmd.q_des[j] += cmd.qd_des[j] * m.arm_lead_time;
+            // A position servo exerts its stiffness times the goal's offset.
+            let k = m.arm_servo_stiffness[i];
+            if k > 0.0 {
+                cmd.q_des[j] += cmd.tau_ff[j] / k;
+            }
         }
         (self.stage == LocoStage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }

@@ -27,6 +27,8 @@ pub struct Locomotion {
     pub lift_off: [Vector3<f64>; 4],
     /// A stance request arrived: the gait is finishing its swings.
     pub stopping: bool,
+    /// Swing apex of each leg, m: `gait.swing_height` unless the mode sets one.
+    pub swing_height: [f64; 4],
     pub gait: GaitScheduler,
     pub shaper: CommandShaper,
 }
@@ -51,6 +53,7 @@ impl Locomotion {
             yaw_des,
             lift_off: [Vector3::zeros(); 4],
             stopping: false,
+            swing_height: [cfg.gait.swing_height; 4],
             gait,
             shaper: CommandShaper::new(&cfg.command),
         }
@@ -191,7 +194,7 @@ impl Locomotion {
                 swings[k] = Some(swing_reference(
                     self.lift_off[k],
                     end,
-                    cfg.gait.swing_height,
+                    self.swing_height[k],
                     progress,
                     self.gait.swing_duration(),
                 ));

@@ -74,6 +74,20 @@ pub struct ManipulationConfig {
     /// little later, while the calf the arm rides on swings). Default 0.015 (in MuJoCo,
     /// realistic profile, seed 1: the largest orientation error 10.5° without, 8.3° with).
     pub arm_lead_time: f64,
+    /// Loco-manipulation: position stiffness of the manipulating arm's servos (j1, j2, j3),
+    /// N·m/rad. Their goals are offset by the WBIC's torque over it, so that a servo that only
+    /// follows a position still exerts the torque the arm needs (gravity and the calf's
+    /// accelerations) instead of sagging by it. Default (5.93, 4.44, 4.44): the XC330-T288's
+    /// Position P Gain registers of appendix B.4, [8, 6, 6]·128, in current-based position
+    /// mode (KPP = P/128 mA per pulse, 4096 pulses per turn, 1.136 N·m/A). 0 turns it off.
+    pub arm_servo_stiffness: [f64; 3],
+    /// Loco-manipulation: the swing apex of the front leg the manipulating arm rides on, m
+    /// (the other legs keep `gait.swing_height`). A lower swing turns that calf less and
+    /// more slowly and lands it more softly, and the arm has to undo less of it. Default 0.04
+    /// (in MuJoCo, realistic profile, seeds 1-5: the gripper's worst orientation error 6.4°
+    /// at the gait's 0.08, 4.1° at 0.04, 3.8° at 0.03, which slowed the trot below 5 m in
+    /// 26 s on seed 11).
+    pub loco_swing_height: f64,
     /// Duration of the foot's return over its foothold at exit, s. Default 1.0.
     pub return_time: f64,
     /// Duration of the foot's lowering onto its foothold, s. Default 0.5.
@@ -138,6 +152,8 @@ impl Default for ManipulationConfig {
             loco_arm: [2.2, 0.0, 0.0],
             orient_time: 1.5,
             arm_lead_time: 0.015,
+            loco_swing_height: 0.04,
+            arm_servo_stiffness: [5.926, 4.444, 4.444],
             return_time: 1.0,
             lower_time: 0.5,
             press_depth: 0.005,
@@ -180,6 +196,8 @@ impl ManipulationConfig {
             loco_arm[2]: -3.1 ..= 3.1,
             orient_time: 0.2 ..= 5,
             arm_lead_time: 0 ..= 0.1,
+            loco_swing_height: 0 ..= 0.2,
+            arm_servo_stiffness: 0 ..= 100,
             return_time: 0.2 ..= 5,
             lower_time: 0.1 ..= 5,
             press_depth: 0 ..= 0.03,

@@ -208,17 +208,27 @@ impl ModeGains {
         };
         let (stance_kp, stance_kd, swing_kp, swing_kd) = match mode {
             Passive | Stance | Locomotion => (30.0, 1.0, 30.0, 1.0),
-            LocoManipulation => (30.0, 1.0, 20.0, 0.8),
+            // Not Table VI's swing 20 / 0.8: a swing leg that stiff lands the calf the arm
+            // rides on with less of a jolt (in MuJoCo, realistic profile, seeds 1-5, the
+            // gripper's worst orientation error 5.1° with 20 / 0.8, 4.7° with 60 / 2).
+            LocoManipulation => (30.0, 1.0, 60.0, 2.0),
             SingleFootManipulation | SingleGripperManipulation => (60.0, 2.0, 60.0, 2.0),
             BimanualManipulation => (100.0, 2.5, 30.0, 1.0),
         };
-        ModeGains::from_table(&TableDefaults {
+        let mut g = ModeGains::from_table(&TableDefaults {
             torso_kd,
             stance_kp,
             stance_kd,
             swing_kp,
             swing_kd,
-        })
+        });
+        if mode == LocoManipulation {
+            // Not Table V's 100 / 10: the trotting calf keeps turning the gripper away
+            // (4.7° → 4.1° worst in the same runs with 400 / 40, still critically damped).
+            g.gripper_orientation_kp = [400.0; 3];
+            g.gripper_orientation_kd = [40.0; 3];
+        }
+        g
     }
 
     /// `(kp, kd)` of a leg in this role.
@@ -708,7 +718,7 @@ mod tests {
             (SingleFootManipulation, 60.0, 2.0, 60.0, 2.0),
             (SingleGripperManipulation, 60.0, 2.0, 60.0, 2.0),
             (BimanualManipulation, 100.0, 2.5, 30.0, 1.0),
-            (LocoManipulation, 30.0, 1.0, 20.0, 0.8),
+            (LocoManipulation, 30.0, 1.0, 60.0, 2.0),
         ];
         let cfg = WbicConfig::default();
         for (mode, skp, skd, wkp, wkd) in rows {
@@ -744,16 +754,26 @@ mod tests {
     }
 
     #[test]
-    fn default_end_effector_and_posture_gains_are_the_same_in_every_mode() {
+    fn default_end_effector_and_posture_gains_are_the_same_in_every_mode_but_loco_manipulations_gripper_orientation(
+    ) {
         for mode in ModeId::DRIVEN {
             let g = ModeGains::defaults(mode);
             for (kp, kd) in [
                 (g.foot_position_kp, g.foot_position_kd),
                 (g.gripper_position_kp, g.gripper_position_kd),
-                (g.gripper_orientation_kp, g.gripper_orientation_kd),
             ] {
                 assert_eq!((kp, kd), ([100.0; 3], [10.0; 3]), "{mode:?}");
             }
+            let orientation = if mode == ModeId::LocoManipulation {
+                ([400.0; 3], [40.0; 3])
+            } else {
+                ([100.0; 3], [10.0; 3])
+            };
+            assert_eq!(
+                (g.gripper_orientation_kp, g.gripper_orientation_kd),
+                orientation,
+                "{mode:?}"
+            );
             assert_eq!(g.posture_kp, [100.0; 3]);
             // Critically damped: kd = 2·√kp.
             assert_eq!(g.posture_kd, g.posture_kp.map(|kp| 2.0 * kp.sqrt()));
