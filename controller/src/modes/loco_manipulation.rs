@@ -2,8 +2,8 @@
 //! filter, the operator's velocity) while the side's gripper holds a world orientation and the
 //! other arm stays stowed. Tasks in priority order: torso position, torso orientation, the
 //! swing feet, the gripper's orientation, the other arm's stowed angles. Gains:
-//! `[wbic.modes.loco_manipulation]` (Table VI loco-manipulation's stance legs; swing legs
-//! 60 / 2 and the gripper orientation task 400 / 40, raised for the gripper). The leg the arm
+//! `[wbic.modes.loco_manipulation]` (Table VI loco-manipulation's legs, swing 20 / 0.8; the
+//! gripper orientation task 400 / 40, raised from Table V's 100 / 10 for the gripper). The leg the arm
 //! rides on swings `manipulation.loco_swing_height` high. The arm's goals are solved for the
 //! gripper's target with the torso where it is, lead by their rate and offset by the arm's
 //! torque over the servos' stiffness ([`ModeHooks::finish`], docs/MANIPULATION.md).

@@ -208,10 +208,7 @@ impl ModeGains {
         };
         let (stance_kp, stance_kd, swing_kp, swing_kd) = match mode {
             Passive | Stance | Locomotion => (30.0, 1.0, 30.0, 1.0),
-            // Not Table VI's swing 20 / 0.8: a swing leg that stiff lands the calf the arm
-            // rides on with less of a jolt (in MuJoCo, realistic profile, seeds 1-5, the
-            // gripper's worst orientation error 5.1° with 20 / 0.8, 4.7° with 60 / 2).
-            LocoManipulation => (30.0, 1.0, 60.0, 2.0),
+            LocoManipulation => (30.0, 1.0, 20.0, 0.8),
             SingleFootManipulation | SingleGripperManipulation => (60.0, 2.0, 60.0, 2.0),
             BimanualManipulation => (100.0, 2.5, 30.0, 1.0),
         };
@@ -718,7 +715,7 @@ mod tests {
             (SingleFootManipulation, 60.0, 2.0, 60.0, 2.0),
             (SingleGripperManipulation, 60.0, 2.0, 60.0, 2.0),
             (BimanualManipulation, 100.0, 2.5, 30.0, 1.0),
-            (LocoManipulation, 30.0, 1.0, 60.0, 2.0),
+            (LocoManipulation, 30.0, 1.0, 20.0, 0.8),
         ];
         let cfg = WbicConfig::default();
         for (mode, skp, skd, wkp, wkd) in rows {
