@@ -163,6 +163,7 @@ fn measure(
     estimates: &[(i64, Isometry3<f64>)],
     mode_fsm: i8,
     holds: &[f64],
+    operator_targets: Option<&[Vector3<f64>]>,
 ) -> Measured {
     let entered = run.statuses.iter().any(|s| s.1 == mode_fsm);
     let left_at = run
@@ -218,11 +219,18 @@ fn measure(
                 .max((t.2.translation.vector - hold_start.translation.vector).norm());
         }
     }
-    for &end in holds {
+    for (k, &end) in holds.iter().enumerate() {
         let seq = seq_at(end - SETTLED_BEFORE);
         let truth = truth_at(seq).expect("truth");
-        if let Some((_, x)) = run.reference.iter().find(|r| r.0 == seq) {
-            let target = align * nalgebra::Point3::from(*x);
+        let reference = run.reference.iter().find(|r| r.0 == seq).map(|r| r.1);
+        // The operator's target where given (a mode whose task target carries a correction),
+        // else the task's target.
+        let wanted = match operator_targets {
+            Some(t) => reference.and(t.get(k).copied()),
+            None => reference,
+        };
+        if let Some(x) = wanted {
+            let target = align * nalgebra::Point3::from(x);
             max_position_error = max_position_error.max((target.coords - truth.3).norm());
         }
         if let Some((_, w)) = run.reference_rotation.iter().find(|r| r.0 == seq) {
@@ -266,6 +274,23 @@ fn scenario_for(text: &str, left: bool) -> String {
         };
         out.push_str(&line);
         out.push('\n');
+    }
+    out
+}
+
+/// Each side's position increments (right, left), in the order of the scenario's steps.
+fn position_increments(scenario: &str) -> [Vec<Vector3<f64>>; 2] {
+    let mut out = [Vec::new(), Vec::new()];
+    for line in scenario.lines().filter(|l| l.starts_with("ee_delta")) {
+        for (k, side) in ["right", "left"].iter().enumerate() {
+            let key = format!("{side} = [");
+            let start = line.find(&key).expect("both sides") + key.len();
+            let v: Vec<f64> = line[start..start + line[start..].find(']').expect("]")]
+                .split(',')
+                .map(|x| x.trim().parse().expect("a number"))
+                .collect();
+            out[k].push(Vector3::new(v[0], v[1], v[2]));
+        }
     }
     out
 }
@@ -336,7 +361,7 @@ fn three_legged_sweep(name: &str, text: &str, left: bool, seconds: f64, effector
             run
         });
         let run = read(&o.log, task, rotation_task, effector);
-        let m = measure(&run, &run.kinematic, fsm, &holds);
+        let m = measure(&run, &run.kinematic, fsm, &holds, None);
         let t = Timeline::of(&o.log);
         f.push(
             seed,
@@ -679,6 +704,8 @@ impl StepByF64 for std::ops::Range<f64> {
 fn bimanual_over_20_seeds() {
     let scenario = include_str!("../../controller/scenarios/bimanual.toml");
     let holds = hold_ends(scenario);
+    let increments = position_increments(scenario);
+    assert_eq!(increments[0].len(), holds.len(), "one increment per hold");
     let fsm = controller_status_t::FSM_BIMANUAL_MANIPULATION;
     let mut f = Figures::new(
         "bimanual",
@@ -716,7 +743,7 @@ fn bimanual_over_20_seeds() {
             ],
         );
         let mut worst: Option<Measured> = None;
-        for run in &runs {
+        for (side, run) in runs.iter().enumerate() {
             if run.kinematic.is_empty() {
                 worst = Some(Measured {
                     entered: false,
@@ -730,7 +757,24 @@ fn bimanual_over_20_seeds() {
                 });
                 break;
             }
-            let m = measure(run, &run.kinematic, fsm, &holds);
+            // The operator's targets: where the gripper's target stood when HOLD began, plus
+            // the increments sent so far (the task's target adds the integral correction,
+            // `bimanual.gripper_integral`).
+            // The task's first target in HOLD, before any correction has built up.
+            let origin = run
+                .reference
+                .first()
+                .map(|r| r.1)
+                .expect("the gripper's task in HOLD");
+            let mut target = origin;
+            let targets: Vec<Vector3<f64>> = increments[side]
+                .iter()
+                .map(|d| {
+                    target += d;
+                    target
+                })
+                .collect();
+            let m = measure(run, &run.kinematic, fsm, &holds, Some(&targets));
             worst = Some(match worst {
                 None => m,
                 Some(w) => Measured {
@@ -772,8 +816,8 @@ fn bimanual_over_20_seeds() {
     f.at_most("watchdog trips", 0.0);
     // The figures are 1 cm and 5° (both grippers), torso 1 cm, estimator 5 mm and 1°;
     // the limits here stand near what was measured over the 20 seeds (worst).
-    f.at_most("tracking error", 0.013); // worst 11.2 mm (seed 20; 9.2 mm on the others)
-    f.at_most("orientation error", 4.0); // worst 1.9°
+    f.at_most("tracking error", 0.01); // worst 5.5 mm (11.2 mm without the integral term)
+    f.at_most("orientation error", 4.0); // worst 2.1°
     f.at_most("torso drift", 0.002); // worst 0.7 mm
     f.at_most("estimator position error", 0.005); // worst 2.6 mm
     f.at_most("estimator angle error", 0.8); // worst 0.38°

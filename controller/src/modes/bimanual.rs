@@ -116,6 +116,14 @@ pub struct BimanualConfig {
     /// IMU's tilt bias (up to 0.01 rad) alone puts a front foot's height 4 mm off over the
     /// 0.38 m from the rear feet.
     pub front_press: f64,
+    /// Integral gain on each gripper's position error in HOLD (its reference less where the
+    /// estimate and the joints put it), 1/s, and the largest correction it may add to the
+    /// task's target, m. The legs' dry friction and the randomised masses against the front
+    /// legs' Table VI stiffness (30 N·m/rad) left a steady 5–9 mm that the task's
+    /// proportional feedback does not remove (in MuJoCo, realistic profile, 20 seeds: worst
+    /// 11.2 mm without, 5.5 mm with). Defaults 2.0 and 0.02.
+    pub gripper_integral: f64,
+    pub gripper_integral_limit: f64,
     /// Time constant with which the plan follows the rear feet's estimated position and
     /// heading ([`Plan::follow_feet`]), s. Default 0.25.
     pub follow_time: f64,
@@ -140,6 +148,8 @@ impl Default for BimanualConfig {
             front_sitting: [0.02, 0.0, -0.22],
             front_clearance: 0.03,
             front_press: 0.01,
+            gripper_integral: 2.0,
+            gripper_integral_limit: 0.02,
             follow_time: 0.25,
             crouch_time: 2.0,
             shift_time: 1.5,
@@ -165,6 +175,8 @@ impl BimanualConfig {
             front_sitting[2]: -0.38 ..= -0.08,
             front_clearance: 0 ..= 0.1,
             front_press: 0 ..= 0.03,
+            gripper_integral: 0 ..= 20,
+            gripper_integral_limit: 0 ..= 0.05,
             follow_time: 0.05 ..= 10,
             crouch_time: 0.5 ..= 10,
             shift_time: 0.5 ..= 10,
@@ -570,6 +582,8 @@ pub struct Bimanual {
     pub origin: [Vector3<f64>; 2],
     pub origin_R: [Rotation3<f64>; 2],
     pub openings: [f64; 2],
+    /// The integral of each gripper's position error in HOLD (added to its target), m.
+    pub integral: [Vector3<f64>; 2],
     /// The kinematic estimator's restart (at the start of UNFOLD).
     pub rezero: Rezero,
     pub progress_cached: f64,
@@ -603,6 +617,7 @@ impl Bimanual {
             origin: [Vector3::zeros(); 2],
             origin_R: [Rotation3::identity(); 2],
             openings: [ctx.cfg.manipulation.gripper_closed; 2],
+            integral: [Vector3::zeros(); 2],
             rezero: Rezero::NotYet,
             progress_cached: 0.0,
         }
@@ -852,6 +867,7 @@ impl Bimanual {
             self.ground = (feet[2].z + feet[3].z) / 2.0;
         }
         if stage == Stage::Stow {
+            self.integral = [Vector3::zeros(); 2];
             self.position = [None; 2];
             self.rotation = [None; 2];
             let q = &ctx.state.q;
@@ -1109,17 +1125,28 @@ impl ModeHooks for Bimanual {
                     }
                     note = self.take_increment(ctx, arm, &torso, &R).or(note);
                 }
-                let m = &ctx.cfg.manipulation;
+                let (ki, limit) = (
+                    ctx.cfg.bimanual.gripper_integral,
+                    ctx.cfg.bimanual.gripper_integral_limit,
+                );
                 for arm in Arm::ALL {
                     let i = arm.index();
+                    let (measured, _) = Bimanual::gripper_world(ctx, arm);
+                    let m = &ctx.cfg.manipulation;
                     if let (Some(p), Some(r)) =
                         (self.position[i].as_mut(), self.rotation[i].as_mut())
                     {
                         let (p, v, acc) = p.step(ctx.dt, m.ee_speed, m.ee_acceleration);
                         let (Rg, wg) =
                             r.step(ctx.dt, m.ee_angular_speed, m.ee_angular_acceleration);
+                        // The integral of the error from the (smooth) reference.
+                        self.integral[i] += (p - measured) * (ki * ctx.dt);
+                        let n = self.integral[i].norm();
+                        if n > limit {
+                            self.integral[i] *= limit / n;
+                        }
                         tasks
-                            .gripper_position(arm, p, v, acc)
+                            .gripper_position(arm, p + self.integral[i], v, acc)
                             .gripper_orientation(arm, Rg, wg);
                     }
                 }
