@@ -149,6 +149,11 @@ impl Reach {
         }
     }
 
+    /// Lower and upper limit of joint `j` (message order), rad.
+    pub fn joint_limits(&self, j: usize) -> (f64, f64) {
+        (self.lower[j], self.upper[j])
+    }
+
     /// The whole robot's centre of mass at joint angles `q`, trunk frame (for planning a
     /// posture: bimanual manipulation's kneel).
     pub fn center_of_mass(&mut self, q: &[f64; 18]) -> Vector3<f64> {

@@ -331,8 +331,6 @@ impl Plan {
         let knee_x = -CALF * beta.cos();
         let calves_middle = knee_x / 2.0;
         let level = |alpha: f64, phi: f64| Key { beta, alpha, phi };
-        // α from the forward horizontal: from a thigh leaning forward (the hip ahead of the
-        // knee, 0.3 rad) to one leaning well back (2.8 rad).
         let k1 = plan.solve(ctx, |a| level(a, 0.0), Front::Standing, b.com_margin)?;
         let k2 = plan.solve(ctx, |a| level(a, 0.0), Front::Standing, -b.shift_com)?;
         let k3 = plan.solve(ctx, |a| level(a, 0.0), Front::Tucked, calves_middle)?;
@@ -343,12 +341,17 @@ impl Plan {
             calves_middle,
         )?;
         plan.keys = [k0, k1, k2, k3, k4];
-        // Joint limits of the rear legs at every keyframe.
+        // Joint limits of the rear legs (the model's) at every keyframe.
         let margin = m.joint_margin;
+        let thigh = Leg::RearRight.first_joint() + 1;
+        let ((t_lo, t_hi), (c_lo, c_hi)) = (
+            ctx.reach.joint_limits(thigh),
+            ctx.reach.joint_limits(thigh + 1),
+        );
         for k in &plan.keys[1..] {
             let (t, c) = k.rear_joints();
-            if !(-0.686 + margin..=4.501 - margin).contains(&t)
-                || !(-2.818 + margin..=-0.888 - margin).contains(&c)
+            if !(t_lo + margin..=t_hi - margin).contains(&t)
+                || !(c_lo + margin..=c_hi - margin).contains(&c)
             {
                 return Err(PlanError::JointLimits);
             }
@@ -361,28 +364,25 @@ impl Plan {
             .iter()
             .map(|p| plan.along(p))
             .fold(f64::INFINITY, f64::min);
-        for (seg, front) in [
-            (0, Front::Standing),
-            (1, Front::Standing),
-            (2, Front::Lifting),
-            (3, Front::Rising),
-        ] {
+        for seg in 0..4 {
             for i in 0..=SAMPLES {
                 let s = i as f64 / SAMPLES as f64;
                 let key = plan.keys[seg].lerp(&plan.keys[seg + 1], smooth(s).0);
-                let front = match front {
-                    Front::Lifting => Front::Tucked,
-                    Front::Rising => Front::Between(s),
-                    f => f,
+                // The front feet stand through the crouch and the shift, are tucked from the
+                // lift, and move to their sitting place as the trunk sits up.
+                let front = match seg {
+                    0 | 1 => Front::Standing,
+                    2 => Front::Tucked,
+                    _ => Front::Between(s),
                 };
                 let c = plan.com_x(ctx, &key, front).ok_or(PlanError::FrontReach)?;
+                // Support: the four feet, then the feet and the pads, then the pads and the
+                // rear feet (distances ahead of the rear feet).
                 let (lo, hi) = match seg {
                     0 => (0.0, front_x),
                     1 => (knee_x, front_x),
                     _ => (knee_x, 0.0),
                 };
-                // Segment 1 ends over the calves while the front feet still stand: its end
-                // needs no margin from the front.
                 if c < lo + b.com_margin - 1e-6 || c > hi - b.com_margin + 1e-6 {
                     return Err(PlanError::Support);
                 }
@@ -393,9 +393,10 @@ impl Plan {
 
     /// Ties the plan to the rear feet as the estimate sees them now, by a first-order
     /// filter of gain `k` (per tick): the rear feet stand still, so what moves them in the
-    /// estimate is its drift (the Kalman filter's heading, while sitting, drifts with the
-    /// gyro's bias), and the trunk's references then stay where they belong relative to the
-    /// feet instead of twisting the legs against them.
+    /// estimate is its drift (the Kalman filter's heading drifts with the gyro's bias, and it
+    /// takes over from the kinematic estimator at LOWER where that one left the trunk), and
+    /// the trunk's references then stay where they belong relative to the feet instead of
+    /// twisting the legs against them.
     pub fn follow_feet(&mut self, feet: &[Vector3<f64>; 4], k: f64) {
         let mid = (feet[2] + feet[3]) / 2.0;
         self.origin += (mid - self.origin) * k;
@@ -478,7 +479,7 @@ impl Plan {
                 let s = smooth(s).0;
                 rel(&b.front_tucked) + (rel(&b.front_sitting) - rel(&b.front_tucked)) * s
             }
-            Front::Standing | Front::Lifting | Front::Rising => Vector3::zeros(),
+            Front::Standing => Vector3::zeros(),
         }
     }
 
@@ -533,9 +534,6 @@ enum Front {
     Sitting,
     /// Fraction of the way from tucked to sitting.
     Between(f64),
-    /// Markers of the support check's segments.
-    Lifting,
-    Rising,
 }
 
 /// A stage of the entry, the manipulation (HOLD) or the exit.
