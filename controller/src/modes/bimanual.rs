@@ -65,9 +65,7 @@ use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::Deserialize;
 
-use super::manipulation::{
-    check_reach, heading, in_box, smooth, Follower, RotationFollower, TargetRefusal,
-};
+use super::manipulation::{gripper_increment, heading, smooth, Follower, RotationFollower};
 use super::three_legged::{feet_world, Rezero};
 use super::Traits;
 use super::{Drive, Mode, ModeHooks, Reference, Request, Stance, Step, TaskStack, TickContext};
@@ -806,48 +804,28 @@ impl Bimanual {
         torso_R: &Rotation3<f64>,
     ) -> Option<&'static str> {
         let i = arm.index();
-        let side = arm.side();
-        let d = ctx.user.ee_delta[side.index()];
+        let d = ctx.user.ee_delta[arm.side().index()];
+        let (Some(p), Some(r)) = (self.position[i].as_mut(), self.rotation[i].as_mut()) else {
+            return None;
+        };
         if d == [0.0; 6] {
             return None;
         }
-        let (Some(p), Some(r)) = (self.position[i], self.rotation[i]) else {
-            return None;
-        };
-        let m = &ctx.cfg.manipulation;
-        let step = Vector3::new(d[0], d[1], d[2]);
-        let turn = Vector3::new(d[3], d[4], d[5]);
-        if step.norm() > m.max_ee_step[0] || turn.norm() > m.max_ee_step[1] {
-            return Some(TargetRefusal::TooLarge.describe());
-        }
-        let candidate = p.target + step;
-        let candidate_R = Rotation3::from_euler_angles(d[3], d[4], d[5]) * r.target;
-        if !in_box(
-            &candidate,
-            &self.origin[i],
-            self.yaw,
-            side,
-            &m.gripper_workspace_min,
-            &m.gripper_workspace_max,
-        ) || candidate_R.angle_to(&self.origin_R[i]) > m.gripper_max_rotation
-        {
-            return Some(TargetRefusal::OutsideWorkspace.describe());
-        }
-        if let Err(e) = check_reach(
+        match gripper_increment(
             ctx,
-            Effector::Gripper(arm),
-            &candidate,
-            candidate_R.matrix(),
-            &torso.0,
-            torso_R.matrix(),
+            arm,
+            &d,
+            (p.target, r.target),
+            (&self.origin[i], &self.origin_R[i], self.yaw),
+            (&torso.0, torso_R.matrix()),
         ) {
-            return Some(TargetRefusal::Reach(e).describe());
+            Ok((candidate, candidate_R)) => {
+                p.target = candidate;
+                r.target = candidate_R;
+                None
+            }
+            Err(refusal) => Some(refusal),
         }
-        if let (Some(p), Some(r)) = (self.position[i].as_mut(), self.rotation[i].as_mut()) {
-            p.target = candidate;
-            r.target = candidate_R;
-        }
-        None
     }
 
     /// Enters `stage` from where the references are now.

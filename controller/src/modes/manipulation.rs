@@ -31,7 +31,7 @@
 
 #![allow(non_snake_case)] // R as in the equations
 
-use locoman_types::joints::{Leg, Side};
+use locoman_types::joints::{Arm, Leg, Side};
 use nalgebra::{Matrix3, Rotation3, Vector3};
 use serde::Deserialize;
 
@@ -447,6 +447,50 @@ pub fn in_box(
         d.y = -d.y;
     }
     (0..3).all(|k| d[k] >= min[k] - 1e-9 && d[k] <= max[k] + 1e-9)
+}
+
+/// A gripper's target (position, orientation) moved by the operator's increment `d` (x, y,
+/// z, roll, pitch, yaw in the mode's world), checked: the step sizes (`max_ee_step`), the
+/// workspace box and rotation about `origin` (the gripper's pose when HOLD began, heading
+/// `yaw`), and the reach from the torso's reference. The new target, or why it is refused.
+pub fn gripper_increment(
+    ctx: &mut TickContext<'_>,
+    arm: Arm,
+    d: &[f64; 6],
+    target: (Vector3<f64>, Rotation3<f64>),
+    origin: (&Vector3<f64>, &Rotation3<f64>, f64),
+    torso: (&Vector3<f64>, &Matrix3<f64>),
+) -> Result<(Vector3<f64>, Rotation3<f64>), &'static str> {
+    let m = &ctx.cfg.manipulation;
+    let step = Vector3::new(d[0], d[1], d[2]);
+    let turn = Vector3::new(d[3], d[4], d[5]);
+    if step.norm() > m.max_ee_step[0] || turn.norm() > m.max_ee_step[1] {
+        return Err(TargetRefusal::TooLarge.describe());
+    }
+    let candidate = target.0 + step;
+    let candidate_R = Rotation3::from_euler_angles(d[3], d[4], d[5]) * target.1;
+    let (origin_p, origin_R, yaw) = origin;
+    if !in_box(
+        &candidate,
+        origin_p,
+        yaw,
+        arm.side(),
+        &m.gripper_workspace_min,
+        &m.gripper_workspace_max,
+    ) || candidate_R.angle_to(origin_R) > m.gripper_max_rotation
+    {
+        return Err(TargetRefusal::OutsideWorkspace.describe());
+    }
+    check_reach(
+        ctx,
+        Effector::Gripper(arm),
+        &candidate,
+        candidate_R.matrix(),
+        torso.0,
+        torso.1,
+    )
+    .map_err(|e| TargetRefusal::Reach(e).describe())?;
+    Ok((candidate, candidate_R))
 }
 
 /// A target checked for reach: the end effector at `p` (and `R`) in the world, with the

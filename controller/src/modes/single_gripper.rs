@@ -13,9 +13,7 @@ use locoman_types::locoman::joint_command_t;
 use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{Rotation3, Vector3};
 
-use super::manipulation::{
-    check_reach, in_box, Follower, ManipulationConfig, RotationFollower, TargetRefusal,
-};
+use super::manipulation::{gripper_increment, Follower, ManipulationConfig, RotationFollower};
 use super::three_legged::{Stage, ThreeLegged};
 use super::{Drive, Mode, ModeHooks, Request, Step, TaskStack, TickContext, Traits};
 use crate::estimation::EstimatorKind;
@@ -81,47 +79,28 @@ impl SingleGripper {
     /// The operator's increment for this side, checked; the targets move only if it passes.
     fn take_increment(&mut self, ctx: &mut TickContext<'_>) -> Option<&'static str> {
         let d = ctx.user.ee_delta[self.legs.side.index()];
+        let (Some(p), Some(r)) = (self.position.as_mut(), self.rotation.as_mut()) else {
+            return None;
+        };
         if d == [0.0; 6] {
             return None;
         }
-        let (Some(p), Some(r)) = (self.position, self.rotation) else {
-            return None;
-        };
-        let m = &ctx.cfg.manipulation;
-        let step = Vector3::new(d[0], d[1], d[2]);
-        let turn = Vector3::new(d[3], d[4], d[5]);
-        if step.norm() > m.max_ee_step[0] || turn.norm() > m.max_ee_step[1] {
-            return Some(TargetRefusal::TooLarge.describe());
-        }
-        let candidate = p.target + step;
-        let candidate_R = Rotation3::from_euler_angles(d[3], d[4], d[5]) * r.target;
-        if !in_box(
-            &candidate,
-            &self.origin,
-            self.legs.yaw,
-            self.legs.side,
-            &m.gripper_workspace_min,
-            &m.gripper_workspace_max,
-        ) || candidate_R.angle_to(&self.origin_R) > m.gripper_max_rotation
-        {
-            return Some(TargetRefusal::OutsideWorkspace.describe());
-        }
-        let (torso_p, torso_R) = (self.legs.torso.0, self.legs.torso_R);
-        if let Err(e) = check_reach(
+        let torso = (self.legs.torso.0, self.legs.torso_R);
+        match gripper_increment(
             ctx,
-            Effector::Gripper(self.legs.arm()),
-            &candidate,
-            candidate_R.matrix(),
-            &torso_p,
-            &torso_R,
+            self.legs.arm(),
+            &d,
+            (p.target, r.target),
+            (&self.origin, &self.origin_R, self.legs.yaw),
+            (&torso.0, &torso.1),
         ) {
-            return Some(TargetRefusal::Reach(e).describe());
+            Ok((candidate, candidate_R)) => {
+                p.target = candidate;
+                r.target = candidate_R;
+                None
+            }
+            Err(refusal) => Some(refusal),
         }
-        if let (Some(p), Some(r)) = (self.position.as_mut(), self.rotation.as_mut()) {
-            p.target = candidate;
-            r.target = candidate_R;
-        }
-        None
     }
 }
 

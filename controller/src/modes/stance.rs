@@ -87,20 +87,9 @@ impl ModeHooks for Stance {
                 true,
             ),
             ModeId::Locomotion => Request::Wait,
-            ModeId::BimanualManipulation => {
-                if !self.phases.finished() || self.phases.elapsed() < ctx.cfg.manipulation.min_dwell
-                {
-                    return Request::Refuse(
-                        "manipulation request too soon after entering stance (manipulation.min_dwell): refused",
-                    );
-                }
-                if !ctx.estimate_ready {
-                    return Request::Refuse("manipulation request refused: no base estimate");
-                }
-                Request::Enter(Mode::Bimanual(Bimanual::enter(ctx, self.rpy_des.z)), true)
-            }
             ModeId::SingleFootManipulation
             | ModeId::SingleGripperManipulation
+            | ModeId::BimanualManipulation
             | ModeId::LocoManipulation => {
                 if !self.phases.finished() || self.phases.elapsed() < ctx.cfg.manipulation.min_dwell
                 {
@@ -110,6 +99,13 @@ impl ModeHooks for Stance {
                 }
                 if !ctx.estimate_ready {
                     return Request::Refuse("manipulation request refused: no base estimate");
+                }
+                if req == ModeId::BimanualManipulation {
+                    // Its plan checks the support itself, on its first tick.
+                    return Request::Enter(
+                        Mode::Bimanual(Bimanual::enter(ctx, self.rpy_des.z)),
+                        true,
+                    );
                 }
                 let m = &ctx.cfg.manipulation;
                 if req != ModeId::LocoManipulation {
