@@ -231,8 +231,7 @@ fn main() {
             });
             inputs.push((a_ff, jt_f, h_f));
         }
-        let (a_ff, jt_f, h_f) = &inputs[0];
-        let mut qp = ContactQp::new(&wbic.config().qp, 4, a_ff, jt_f, h_f).unwrap();
+        let mut qp = ContactQp::new(&wbic.config().qp, 4).unwrap();
         let contacts = [stance[0], stance[1], stance[2], stance[3], false, false];
         let mut iters = Vec::new();
         let s = time_calls(calls, |i| {

@@ -642,7 +642,7 @@ impl Controller {
             controller_status_t::QP_FALLBACK
         } else {
             match w.qp_status {
-                QpStatus::Solved | QpStatus::AlmostSolved => controller_status_t::QP_SOLVED,
+                QpStatus::Solved => controller_status_t::QP_SOLVED,
                 QpStatus::NotRun => controller_status_t::QP_NOT_RUN,
                 QpStatus::MaxIterations => controller_status_t::QP_MAX_ITERATIONS,
                 QpStatus::Infeasible => controller_status_t::QP_INFEASIBLE,

@@ -279,7 +279,7 @@ fn higher_task_is_met_exactly_and_a_conflicting_lower_one_only_in_the_remaining_
                 tasks,
             };
             wbic.tick(&input).unwrap();
-            (wbic.hierarchy().qdd, *wbic.hierarchy().null_space_dyn())
+            (wbic.hierarchy().qdd, wbic.hierarchy().null_space_dyn())
         };
         let (qdd_higher, n_dyn_higher) = run(&mut wbic, &higher);
         let with_gripper = [higher.clone(), vec![gripper]].concat();
@@ -396,11 +396,26 @@ fn a_failed_solve_falls_back_to_the_last_solved_forces_or_an_equal_share() {
     let mut wbic = new_wbic();
     let q = wbic.nominal_stand(0.28);
     let v = [0.0; 24];
-    let tasks = hold_current(&wbic, &q);
+    // A sideways demand beyond the friction pyramid: the solver must make rows active, which
+    // a one-update limit does not allow.
+    let tasks = [
+        task(
+            TaskKind::TorsoPosition,
+            TaskTarget {
+                position: Vector3::new(0.0, 0.0, 0.28),
+                acceleration: Vector3::new(0.0, 30.0, 0.0),
+                ..TaskTarget::default()
+            },
+        ),
+        task(
+            TaskKind::TorsoOrientation,
+            TaskTarget::hold_rotation(Matrix3::identity()),
+        ),
+    ];
     let weight = wbic.total_mass() * 9.81;
 
     // No solve has succeeded yet: the weight is shared equally.
-    wbic.set_qp_iteration_limit(1).unwrap();
+    wbic.set_qp_iteration_limit(1);
     let out = wbic.tick(&four_feet_input(&q, &v, &tasks)).unwrap().clone();
     assert_eq!(out.qp_status, QpStatus::MaxIterations);
     assert_eq!(out.fallback, Some(Fallback::EqualShare));
@@ -410,9 +425,9 @@ fn a_failed_solve_falls_back_to_the_last_solved_forces_or_an_equal_share() {
     assert!(out.base_residual < 1e-9 && out.tau.iter().all(|t| t.is_finite()));
 
     // After a good solve, a failure reuses its forces.
-    wbic.set_qp_iteration_limit(50).unwrap();
+    wbic.set_qp_iteration_limit(50);
     let good = wbic.tick(&four_feet_input(&q, &v, &tasks)).unwrap().forces;
-    wbic.set_qp_iteration_limit(1).unwrap();
+    wbic.set_qp_iteration_limit(1);
     let out = wbic.tick(&four_feet_input(&q, &v, &tasks)).unwrap().clone();
     assert_eq!(out.fallback, Some(Fallback::LastSolved));
     assert_eq!(out.forces, good);

@@ -42,13 +42,15 @@ fn tasks_for(stance: [bool; 4]) -> Vec<Task> {
 #[test]
 fn a_full_tick_allocates_nothing_after_warm_up() {
     let mut wbic = Wbic::new(&Description::locoman(), WbicConfig::default()).unwrap();
+    // Feet and knee pads: standing, three feet, trot, flight, and kneeling on the rear calves.
     let stance_sets = [
-        [true; 4],
-        [false, true, true, true],
-        [true, false, false, true],
-        [false; 4],
+        ([true; 4], [false; 2]),
+        ([false, true, true, true], [false; 2]),
+        ([true, false, false, true], [false; 2]),
+        ([false; 4], [false; 2]),
+        ([false, false, true, true], [true; 2]),
     ];
-    let stacks: Vec<Vec<Task>> = stance_sets.iter().map(|&s| tasks_for(s)).collect();
+    let stacks: Vec<Vec<Task>> = stance_sets.iter().map(|&(s, _)| tasks_for(s)).collect();
     let mut q = wbic.nominal_stand(0.28);
     let mut v = [0.0; 24];
     let mut cmd = joint_command_t::default();
@@ -60,13 +62,15 @@ fn a_full_tick_allocates_nothing_after_warm_up() {
             q: &q[..],
             v: &v[..],
             mode: ModeId::DRIVEN[k % ModeId::DRIVEN.len()],
-            stance: stance_sets[s],
-            knees: [false; 2],
+            stance: stance_sets[s].0,
+            knees: stance_sets[s].1,
             tasks: &stacks[s],
         };
         let out = wbic.tick(&input).unwrap();
         assert!(out.tau.iter().all(|t| t.is_finite()));
+        let fell_back = out.fallback.is_some();
         wbic.fill_command(&mut cmd);
+        fell_back
     };
     for k in 0..40 {
         tick(&mut wbic, k, &mut q, &mut v);
@@ -78,19 +82,23 @@ fn a_full_tick_allocates_nothing_after_warm_up() {
     let allocated = alloc_count::allocations() - before;
     assert_eq!(allocated, 0, "1000 ticks allocated {allocated} times");
 
-    // The fallback path (solver stopped after one iteration) allocates nothing either.
-    wbic.set_qp_iteration_limit(1).unwrap();
+    // The fallback path (solver stopped before it needed to) allocates nothing either.
+    wbic.set_qp_iteration_limit(0);
     for k in 0..20 {
         tick(&mut wbic, k, &mut q, &mut v);
     }
     let before = alloc_count::allocations();
+    let mut fallbacks = 0;
     for k in 0..200 {
-        tick(&mut wbic, k, &mut q, &mut v);
+        fallbacks += usize::from(tick(&mut wbic, k, &mut q, &mut v));
     }
     let allocated = alloc_count::allocations() - before;
     assert_eq!(
         allocated, 0,
         "200 fallback ticks allocated {allocated} times"
     );
-    assert!(wbic.output().fallback.is_some() || wbic.output().qp_status == QpStatus::NotRun);
+    assert!(
+        fallbacks > 20,
+        "only {fallbacks} of 200 ticks took the fallback"
+    );
 }

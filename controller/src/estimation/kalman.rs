@@ -16,7 +16,9 @@ const NZ: usize = 7;
 
 type StateVector = SVector<f64, NX>;
 type StateMatrix = SMatrix<f64, NX, NX>;
-type FootJacobian = SMatrix<f64, NZ, NX>;
+/// A foot's measurement Jacobian by its nonzeros: per row, at most two (column, value) pairs
+/// (an unused pair has value 0).
+type FootJacobian = [[(usize, f64); 2]; NZ];
 
 /// A foot's position variance stops growing here, m²: a foot in the air for minutes (a
 /// manipulating foot) must not drive the covariance towards overflow. σ = 10 m is "unknown".
@@ -78,13 +80,12 @@ impl KalmanEstimator {
     pub fn new(cfg: &EstimatorConfig) -> KalmanEstimator {
         let H = std::array::from_fn(|i| {
             let f = 6 + 3 * i;
-            let mut H = FootJacobian::zeros();
+            let mut H: FootJacobian = [[(0, 0.0); 2]; NZ];
             for k in 0..3 {
-                H[(k, k)] = -1.0; // p_f − p
-                H[(k, f + k)] = 1.0;
-                H[(3 + k, 3 + k)] = 1.0; // v
+                H[k] = [(k, -1.0), (f + k, 1.0)]; // p_f − p
+                H[3 + k][0] = (3 + k, 1.0); // v
             }
-            H[(6, f + 2)] = 1.0; // p_f,z
+            H[6][0] = (f + 2, 1.0); // p_f,z
             H
         });
         KalmanEstimator {
@@ -315,9 +316,28 @@ impl KalmanEstimator {
             .copy_from(&(R * input.leg_odometry_body(i) - v));
         innovation[6] = self.foot_radius - p_f.z;
 
+        // P Hᵀ and H P Hᵀ from H's nonzeros: sums of P's columns, then of PHᵀ's rows.
         let H = &self.H[i];
-        let PHt: SMatrix<f64, NX, NZ> = self.P * H.transpose();
-        let mut S: SMatrix<f64, NZ, NZ> = H * PHt;
+        let mut PHt = SMatrix::<f64, NX, NZ>::zeros();
+        for (a, row) in H.iter().enumerate() {
+            for &(j, h) in row {
+                if h != 0.0 {
+                    let col = self.P.column(j);
+                    let mut out = PHt.column_mut(a);
+                    out.axpy(h, &col, 1.0);
+                }
+            }
+        }
+        let mut S = SMatrix::<f64, NZ, NZ>::zeros();
+        for (a, row) in H.iter().enumerate() {
+            for &(j, h) in row {
+                if h != 0.0 {
+                    for b in 0..NZ {
+                        S[(a, b)] += h * PHt[(j, b)];
+                    }
+                }
+            }
+        }
         for k in 0..3 {
             S[(k, k)] += self.r_position * inflation;
             S[(3 + k, 3 + k)] += self.r_velocity * inflation;
@@ -329,8 +349,25 @@ impl KalmanEstimator {
         // K = P Hᵀ S⁻¹, from S Kᵀ = H P.
         let K = chol.solve(&PHt.transpose()).transpose();
         self.x += K * innovation;
-        self.P -= K * PHt.transpose();
-        self.P = (self.P + self.P.transpose()) * 0.5;
+        // P −= K (PHᵀ)ᵀ = PHᵀ S⁻¹ (PHᵀ)ᵀ, which is symmetric: the lower triangle column by
+        // column (contiguous in memory), then mirrored.
+        let k_all = K.as_slice();
+        let p_all = self.P.as_mut_slice();
+        for c in 0..NX {
+            let column = &mut p_all[c * NX + c..(c + 1) * NX];
+            for k in 0..NZ {
+                let w = PHt[(c, k)];
+                let kc = &k_all[k * NX + c..(k + 1) * NX];
+                for (p, kr) in column.iter_mut().zip(kc) {
+                    *p -= kr * w;
+                }
+            }
+        }
+        for c in 0..NX {
+            for r in c + 1..NX {
+                self.P[(c, r)] = self.P[(r, c)];
+            }
+        }
         true
     }
 

@@ -261,12 +261,13 @@ pub struct QpConfig {
     pub fz_min: f64,
     /// Largest normal force of a stance foot, N per foot. Default 150.
     pub fz_max: f64,
-    /// Duality-gap and feasibility tolerance of the QP solver. Default 1e-5: each decade
-    /// tighter costs about one interior-point iteration (≈ 8 µs here), and at 1e-5 the forces
-    /// of a standing robot still sum to its weight within 1e-7 and keep inside the friction
-    /// pyramid to 1e-6 relative (the WBIC tests check both).
+    /// Largest violation of a force constraint (friction pyramid or `fz` bound) the QP solver
+    /// accepts, N. Default 1e-5: the solution is exact otherwise (the active-set method ends
+    /// on the constraints it has made active), so this only decides when a row counts as
+    /// violated.
     pub tolerance: f64,
-    /// Iteration limit of the QP solver. Default 50.
+    /// Most rows the QP solver may add to or drop from its active set in one solve. Default
+    /// 50 (the tests' hardest QPs need about 22).
     pub max_iterations: u32,
 }
 
@@ -481,14 +482,14 @@ impl WbicConfig {
             &mut s,
             "tolerance",
             &fmt_f64(qp.tolerance),
-            "QP solver gap/feasibility tolerance",
+            "N, largest force-constraint violation the QP solver accepts",
             &TOLERANCE,
         );
         push_key(
             &mut s,
             "max_iterations",
             &qp.max_iterations.to_string(),
-            "QP solver iteration limit",
+            "most active-set changes per QP solve",
             &MAX_ITERATIONS,
         );
 

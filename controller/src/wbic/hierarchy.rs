@@ -40,6 +40,11 @@ impl Default for TaskRows {
 
 /// Workspace and results of the hierarchy (sized at construction; [`Hierarchy::solve`] does not
 /// allocate).
+///
+/// The null-space projectors are never formed: `N_{i−1} = I − J_c⁺J_c − Σ_{k<i} p_k J_{k|pre}`
+/// is kept as its factors (the contact's pseudo-inverse and Jacobian, and each task's
+/// pseudo-inverse `p_k` and projected Jacobian), so that `J_i N_{i−1}` costs a few products
+/// with `J_i`'s nonzero columns instead of a 24 × 24 matrix per task and chain.
 #[derive(Debug, Clone)]
 pub struct Hierarchy {
     /// `Δq = q̄ − q` in the tangent space (base linear in the world, base angular in the base
@@ -54,14 +59,66 @@ pub struct Hierarchy {
     pub ranks: [u8; MAX_TASKS],
     /// Rank of the contact Jacobian.
     pub contact_rank: usize,
-    n: Box<MatN>,
-    n_dyn: Box<MatN>,
-    /// The contact pseudo-inverses' workspace: 12 rows (feet only), or all of them when a knee
-    /// pad is in contact.
-    contact_pinv12: Box<SMatrix<f64, NV, 12>>,
-    contact_aux12: Box<SMatrix<f64, NV, 12>>,
-    contact_pinv: Box<SMatrix<f64, NV, CONTACT_ROWS>>,
-    contact_aux: Box<SMatrix<f64, NV, CONTACT_ROWS>>,
+    /// Tasks of the last solve.
+    tasks: usize,
+    /// The contact's factors: 12 rows (feet only), or all of them when a knee pad is in
+    /// contact (`wide`).
+    wide: bool,
+    contact12: Box<Contact<12>>,
+    contact18: Box<Contact<CONTACT_ROWS>>,
+    /// Per task, kinematic and dynamic: `p_k` and `J_{k|pre}`.
+    task_pinv: Box<[[SMatrix<f64, NV, 3>; MAX_TASKS]; 2]>,
+    task_pre: Box<[[SMatrix<f64, 3, NV>; MAX_TASKS]; 2]>,
+}
+
+/// The contact Jacobian and its kinematic and dynamic pseudo-inverses.
+#[derive(Debug, Clone)]
+struct Contact<const R: usize> {
+    jacobian: SMatrix<f64, R, NV>,
+    pinv: [SMatrix<f64, NV, R>; 2],
+    aux: SMatrix<f64, NV, R>,
+}
+
+impl<const R: usize> Default for Contact<R> {
+    fn default() -> Self {
+        Contact {
+            jacobian: SMatrix::zeros(),
+            pinv: [SMatrix::zeros(); 2],
+            aux: SMatrix::zeros(),
+        }
+    }
+}
+
+impl<const R: usize> Contact<R> {
+    /// `out = j − (j P) C` for chain `chain` (0 kinematic, 1 dynamic), `j` nonzero only in
+    /// `cols`.
+    fn project(
+        &self,
+        chain: usize,
+        j: &SMatrix<f64, 3, NV>,
+        cols: &[usize],
+        out: &mut SMatrix<f64, 3, NV>,
+    ) {
+        let p = &self.pinv[chain];
+        let mut jp = SMatrix::<f64, 3, R>::zeros();
+        for r in 0..R {
+            for &c in cols {
+                let x = p[(c, r)];
+                for a in 0..3 {
+                    jp[(a, r)] += j[(a, c)] * x;
+                }
+            }
+        }
+        out.copy_from(j);
+        out.gemm(-1.0, &jp, &self.jacobian, 1.0);
+    }
+
+    /// `I − P C`.
+    fn null_space(&self, chain: usize) -> MatN {
+        let mut n = MatN::identity();
+        n.gemm(-1.0, &self.pinv[chain], &self.jacobian, 1.0);
+        n
+    }
 }
 
 /// Most tasks one tick may have.
@@ -75,12 +132,12 @@ impl Default for Hierarchy {
             qdd: SVector::zeros(),
             ranks: [0; MAX_TASKS],
             contact_rank: 0,
-            n: Box::new(MatN::identity()),
-            n_dyn: Box::new(MatN::identity()),
-            contact_pinv12: Box::new(SMatrix::zeros()),
-            contact_aux12: Box::new(SMatrix::zeros()),
-            contact_pinv: Box::new(SMatrix::zeros()),
-            contact_aux: Box::new(SMatrix::zeros()),
+            tasks: 0,
+            wide: false,
+            contact12: Box::default(),
+            contact18: Box::default(),
+            task_pinv: Box::new([[SMatrix::zeros(); MAX_TASKS]; 2]),
+            task_pre: Box::new([[SMatrix::zeros(); MAX_TASKS]; 2]),
         }
     }
 }
@@ -95,6 +152,8 @@ impl Hierarchy {
     /// null space of the contact and of tasks 1..i together (the appendix's
     /// `J_{i|i−1} = J_i(I − J_{i−1}†J_{i−1})` is this product for the first task; read
     /// literally for later ones it would let a task disturb the one two levels above it).
+    /// `N_{i−1}` is a projector whose range holds that of `J_{i|pre}⁺` (for `‡` in the metric
+    /// of `A`), so the product is `N_{i−1} − J_{i|pre}⁺J_{i|pre}`: a sum of the factors kept.
     pub fn solve(
         &mut self,
         mass: &MassFactor,
@@ -105,53 +164,54 @@ impl Hierarchy {
         tol: PinvTolerance,
     ) {
         assert!(tasks.len() <= MAX_TASKS, "at most {MAX_TASKS} tasks");
-        let id = MatN::identity();
 
-        // Eq. (6): N_0, N_0^dyn and q̄̈_0 from the contact Jacobian, on its first 12 rows
-        // when only feet stand (the common case, at two thirds of the size).
-        macro_rules! contact_projectors {
-            ($c:expr, $jdv:expr, $pinv:ident, $dyn_pinv:ident, $p:expr, $aux:expr) => {{
-                let (c, jdv) = ($c, $jdv);
-                self.contact_rank = $pinv(c, contact_rows, tol, $p);
-                self.n.copy_from(&id);
-                self.n.gemm(-1.0, &*$p, c, 1.0);
-                $dyn_pinv(c, contact_rows, mass, tol, $aux, $p);
-                self.n_dyn.copy_from(&id);
-                self.n_dyn.gemm(-1.0, &*$p, c, 1.0);
-                self.qdd.gemv(-1.0, &*$p, jdv, 0.0);
+        // Eq. (6): the contact's pseudo-inverses and q̄̈_0, on its first 12 rows when only
+        // feet stand (the common case, at two thirds of the size).
+        macro_rules! contact_factors {
+            ($c:expr, $jdv:expr, $pinv:ident, $dyn_pinv:ident, $store:expr) => {{
+                let store = $store;
+                store.jacobian.copy_from($c);
+                self.contact_rank = $pinv(&store.jacobian, contact_rows, tol, &mut store.pinv[0]);
+                let [_, dynamic] = &mut store.pinv;
+                $dyn_pinv(
+                    &store.jacobian,
+                    contact_rows,
+                    mass,
+                    tol,
+                    &mut store.aux,
+                    dynamic,
+                );
+                self.qdd.gemv(-1.0, &store.pinv[1], $jdv, 0.0);
             }};
         }
-        if contact_rows <= 12 {
-            let c: SMatrix<f64, 12, NV> = contact.fixed_rows::<12>(0).into_owned();
-            let jdv: SVector<f64, 12> = contact_jdot_v.fixed_rows::<12>(0).into_owned();
-            contact_projectors!(
-                &c,
-                &jdv,
-                pinv12,
-                dyn_pinv12,
-                &mut self.contact_pinv12,
-                &mut self.contact_aux12
-            );
-        } else {
-            contact_projectors!(
+        self.wide = contact_rows > 12;
+        if self.wide {
+            contact_factors!(
                 contact,
                 contact_jdot_v,
                 pinv18,
                 dyn_pinv18,
-                &mut self.contact_pinv,
-                &mut self.contact_aux
+                &mut *self.contact18
+            );
+        } else {
+            let jdv: SVector<f64, 12> = contact_jdot_v.fixed_rows::<12>(0).into_owned();
+            contact_factors!(
+                &contact.fixed_rows::<12>(0),
+                &jdv,
+                pinv12,
+                dyn_pinv12,
+                &mut *self.contact12
             );
         }
         self.delta_q.fill(0.0);
         self.qd.fill(0.0);
 
-        let mut pinv = SMatrix::<f64, NV, 3>::zeros();
         let mut aux = SMatrix::<f64, NV, 3>::zeros();
         let mut j_pre = SMatrix::<f64, 3, NV>::zeros();
         for (i, t) in tasks.iter().enumerate() {
             let j = &t.jacobian;
             // A task's Jacobian touches only its chain's columns (base and a leg, or an arm's
-            // joints): the products J·N run over those.
+            // joints): the products with it run over those.
             let mut cols = [0usize; NV];
             let mut ncols = 0;
             for c in 0..NV {
@@ -162,59 +222,75 @@ impl Hierarchy {
             }
             let cols = &cols[..ncols];
 
-            // Kinematic chain: positions and velocities.
-            sparse_rows_times(j, cols, &self.n, &mut j_pre);
-            self.ranks[i] = pinv3(&j_pre, 3, tol, &mut pinv) as u8;
-            let e = t.pos_err - j * self.delta_q;
-            self.delta_q.gemv(1.0, &pinv, &e, 1.0);
-            let e = t.vel_des - j * self.qd;
-            self.qd.gemv(1.0, &pinv, &e, 1.0);
-            // N_{i−1} is a symmetric projector whose range holds that of J_{i|pre}†, so
-            // N_{i−1}(I − J†J) = N_{i−1} − J†J.
-            self.n.gemm(-1.0, &pinv, &j_pre, 1.0);
-
-            // Dynamic chain: accelerations.
-            sparse_rows_times(j, cols, &self.n_dyn, &mut j_pre);
-            dyn_pinv3(&j_pre, 3, mass, tol, &mut aux, &mut pinv);
-            let e = t.acc_cmd - t.jdot_v - j * self.qdd;
-            self.qdd.gemv(1.0, &pinv, &e, 1.0);
-            // N^dyn_{i−1} J‡ = J‡ (N^dyn A⁻¹ = A⁻¹ N^dynᵀ and N^dyn is idempotent), so
-            // N^dyn_{i−1}(I − J‡J_pre) = N^dyn_{i−1} − J‡J_pre.
-            self.n_dyn.gemm(-1.0, &pinv, &j_pre, 1.0);
+            for chain in 0..2 {
+                // J_{i|pre} = J_i N_{i−1}.
+                if self.wide {
+                    self.contact18.project(chain, j, cols, &mut j_pre);
+                } else {
+                    self.contact12.project(chain, j, cols, &mut j_pre);
+                }
+                for k in 0..i {
+                    let p = &self.task_pinv[chain][k];
+                    let mut jp = SMatrix::<f64, 3, 3>::zeros();
+                    for r in 0..3 {
+                        for &c in cols {
+                            let x = p[(c, r)];
+                            for a in 0..3 {
+                                jp[(a, r)] += j[(a, c)] * x;
+                            }
+                        }
+                    }
+                    j_pre.gemm(-1.0, &jp, &self.task_pre[chain][k], 1.0);
+                }
+                let pinv = &mut self.task_pinv[chain][i];
+                if chain == 0 {
+                    // Kinematic chain: positions and velocities.
+                    self.ranks[i] = pinv3(&j_pre, 3, tol, pinv) as u8;
+                    let e = t.pos_err - j * self.delta_q;
+                    self.delta_q.gemv(1.0, &*pinv, &e, 1.0);
+                    let e = t.vel_des - j * self.qd;
+                    self.qd.gemv(1.0, &*pinv, &e, 1.0);
+                } else {
+                    // Dynamic chain: accelerations.
+                    dyn_pinv3(&j_pre, 3, mass, tol, &mut aux, pinv);
+                    let e = t.acc_cmd - t.jdot_v - j * self.qdd;
+                    self.qdd.gemv(1.0, &*pinv, &e, 1.0);
+                }
+                self.task_pre[chain][i].copy_from(&j_pre);
+            }
         }
+        self.tasks = tasks.len();
         for r in self.ranks.iter_mut().skip(tasks.len()) {
             *r = 0;
         }
     }
 
-    /// The kinematic null-space projector after the last task.
-    pub fn null_space(&self) -> &MatN {
-        &self.n
-    }
-
-    /// The dynamic null-space projector after the last task.
-    pub fn null_space_dyn(&self) -> &MatN {
-        &self.n_dyn
-    }
-}
-
-/// `out = j · n` where only the columns `cols` of `j` are nonzero.
-fn sparse_rows_times(
-    j: &SMatrix<f64, 3, NV>,
-    cols: &[usize],
-    n: &MatN,
-    out: &mut SMatrix<f64, 3, NV>,
-) {
-    for k in 0..NV {
-        let (mut a, mut b, mut c) = (0.0, 0.0, 0.0);
-        for &col in cols {
-            let x = n[(col, k)];
-            a += j[(0, col)] * x;
-            b += j[(1, col)] * x;
-            c += j[(2, col)] * x;
+    fn projector(&self, chain: usize) -> MatN {
+        let mut n = if self.wide {
+            self.contact18.null_space(chain)
+        } else {
+            self.contact12.null_space(chain)
+        };
+        for k in 0..self.tasks {
+            n.gemm(
+                -1.0,
+                &self.task_pinv[chain][k],
+                &self.task_pre[chain][k],
+                1.0,
+            );
         }
-        out[(0, k)] = a;
-        out[(1, k)] = b;
-        out[(2, k)] = c;
+        n
+    }
+
+    /// The kinematic null-space projector after the last task (formed on request; not used by
+    /// the tick).
+    pub fn null_space(&self) -> MatN {
+        self.projector(0)
+    }
+
+    /// The dynamic null-space projector after the last task (formed on request; not used by
+    /// the tick).
+    pub fn null_space_dyn(&self) -> MatN {
+        self.projector(1)
     }
 }

@@ -41,6 +41,12 @@ pub struct MassFactor {
     /// 1 where `L` may be nonzero (a coordinate and its ancestors), 0 elsewhere.
     pattern: Box<MatN>,
     l: Box<MatN>,
+    /// Ancestors of each coordinate (the first `ancestor_count[k]` of row `k`), nearest first,
+    /// and `L`'s entries there after [`MassFactor::factor`]: row `k` of `L` off its diagonal.
+    ancestors: Box<[[usize; NV]; NV]>,
+    ancestor_count: [usize; NV],
+    row_values: Box<[[f64; NV]; NV]>,
+    inv_diag: [f64; NV],
 }
 
 const NONE: usize = usize::MAX;
@@ -63,10 +69,15 @@ impl MassFactor {
             assert!(parent[5 + body] < 5 + body, "bodies in topological order");
         }
         let mut pattern = MatN::zeros();
+        let mut ancestors = Box::new([[0usize; NV]; NV]);
+        let mut ancestor_count = [0usize; NV];
         for k in 0..NV {
-            let mut i = k;
+            pattern[(k, k)] = 1.0;
+            let mut i = parent[k];
             while i != NONE {
                 pattern[(k, i)] = 1.0;
+                ancestors[k][ancestor_count[k]] = i;
+                ancestor_count[k] += 1;
                 i = parent[i];
             }
         }
@@ -74,6 +85,10 @@ impl MassFactor {
             parent,
             pattern: Box::new(pattern),
             l: Box::new(MatN::zeros()),
+            ancestors,
+            ancestor_count,
+            row_values: Box::new([[0.0; NV]; NV]),
+            inv_diag: [0.0; NV],
         }
     }
 
@@ -106,9 +121,18 @@ impl MassFactor {
                 i = p[i];
             }
         }
-        // Clear what the factorization did not write (A's other entries), so that `L` can be
-        // used by dense triangular solves.
+        // Clear what the factorization did not write (A's other entries), and keep each row's
+        // entries compactly for the solves.
         l.component_mul_assign(&self.pattern);
+        for k in 0..NV {
+            self.inv_diag[k] = 1.0 / l[(k, k)];
+            for (n, &i) in self.ancestors[k][..self.ancestor_count[k]]
+                .iter()
+                .enumerate()
+            {
+                self.row_values[k][n] = l[(k, i)];
+            }
+        }
         true
     }
 
@@ -143,63 +167,106 @@ impl MassFactor {
         m: &SMatrix<f64, R, NV>,
         out: &mut SMatrix<f64, NV, R>,
     ) {
-        // Dense triangular solves on the cleared factor: branch-free, faster here than
-        // walking the tree per column.
-        m.transpose_to(out);
-        self.l.tr_solve_lower_triangular_mut(out);
-        self.l.solve_lower_triangular_mut(out);
+        // All R right-hand sides at once, one coordinate's R values side by side (which is
+        // how `m` stores its columns), so the inner loops run over contiguous memory; each
+        // row of L touches only its coordinate's ancestors (at most nine here).
+        let mut w = [[0.0f64; R]; NV];
+        for (c, wc) in w.iter_mut().enumerate() {
+            for (r, x) in wc.iter_mut().enumerate() {
+                *x = m[(r, c)];
+            }
+        }
+        // Lᵀ y = b, from the leaves up.
+        for k in (0..NV).rev() {
+            let inv = self.inv_diag[k];
+            let mut wk = w[k];
+            for x in wk.iter_mut() {
+                *x *= inv;
+            }
+            w[k] = wk;
+            let n = self.ancestor_count[k];
+            for (&i, &lki) in self.ancestors[k][..n].iter().zip(&self.row_values[k][..n]) {
+                for (x, y) in w[i].iter_mut().zip(&wk) {
+                    *x -= lki * y;
+                }
+            }
+        }
+        // L x = y, from the root down.
+        for k in 0..NV {
+            let mut acc = w[k];
+            let n = self.ancestor_count[k];
+            for (&i, &lki) in self.ancestors[k][..n].iter().zip(&self.row_values[k][..n]) {
+                for (x, y) in acc.iter_mut().zip(&w[i]) {
+                    *x -= lki * y;
+                }
+            }
+            let inv = self.inv_diag[k];
+            for (x, a) in w[k].iter_mut().zip(&acc) {
+                *x = a * inv;
+            }
+        }
+        for (c, wc) in w.iter().enumerate() {
+            for (r, x) in wc.iter().enumerate() {
+                out[(c, r)] = *x;
+            }
+        }
     }
 }
 
-/// Inverse of the leading `n × n` block of a symmetric `g` by Cholesky, into `out` (the rest of
-/// `out` zero), if `g − shift·I` is positive definite on that block, i.e. every eigenvalue of
-/// the block exceeds `shift`. Returns false otherwise (the caller then takes the eigen path).
-fn inverse_if_well_conditioned<const R: usize>(
+/// `out = mt g⁻¹` on the leading `n × n` block of a symmetric `g` (the other columns of `out`
+/// zero), by Cholesky, if `g − shift·I` is positive definite on that block, i.e. every
+/// eigenvalue of the block exceeds `shift`. Returns false otherwise (the caller then takes the
+/// eigen path).
+fn solve_if_well_conditioned<const R: usize>(
     g: &SMatrix<f64, R, R>,
     n: usize,
     shift: f64,
-    out: &mut SMatrix<f64, R, R>,
+    mt: &SMatrix<f64, NV, R>,
+    out: &mut SMatrix<f64, NV, R>,
 ) -> bool {
-    let mut l = SMatrix::<f64, R, R>::zeros();
+    // Row-major factor: l[i][k], k ≤ i.
+    let mut l = [[0.0f64; R]; R];
     for pass in 0..2 {
         // Pass 0 tests g − shift·I; pass 1 factors g itself.
         let s = if pass == 0 { shift } else { 0.0 };
         for j in 0..n {
-            let mut d = g[(j, j)] - s;
-            for k in 0..j {
-                d -= l[(j, k)] * l[(j, k)];
-            }
+            let (lj, rest) = l.split_at_mut(j + 1);
+            let lj = &mut lj[j];
+            let d = g[(j, j)] - s - lj[..j].iter().map(|x| x * x).sum::<f64>();
             if d.is_nan() || d <= 0.0 {
                 return false;
             }
             let d = d.sqrt();
-            l[(j, j)] = d;
-            for i in j + 1..n {
-                let mut x = g[(i, j)];
-                for k in 0..j {
-                    x -= l[(i, k)] * l[(j, k)];
-                }
-                l[(i, j)] = x / d;
+            lj[j] = d;
+            let inv = 1.0 / d;
+            for (off, li) in rest[..n - j - 1].iter_mut().enumerate() {
+                let i = j + 1 + off;
+                let dot: f64 = li[..j].iter().zip(&lj[..j]).map(|(a, b)| a * b).sum();
+                li[j] = (g[(i, j)] - dot) * inv;
             }
         }
     }
-    // out = L⁻ᵀ L⁻¹, column by column: solve L y = e_c, then Lᵀ x = y.
-    out.fill(0.0);
-    for c in 0..n {
-        let mut y = [0.0; R];
-        for i in c..n {
-            let mut x = if i == c { 1.0 } else { 0.0 };
-            for k in c..i {
-                x -= l[(i, k)] * y[k];
-            }
-            y[i] = x / l[(i, i)];
+    // Each row y of out solves g yᵀ = (row of mt)ᵀ: L z = b, then Lᵀ y = z (with the
+    // diagonal's reciprocals: a division per entry would be most of the time here).
+    let mut inv_d = [0.0f64; R];
+    for (i, d) in inv_d.iter_mut().enumerate().take(n) {
+        *d = 1.0 / l[i][i];
+    }
+    for row in 0..NV {
+        let mut y = [0.0f64; R];
+        for i in 0..n {
+            let dot: f64 = l[i][..i].iter().zip(&y[..i]).map(|(a, b)| a * b).sum();
+            y[i] = (mt[(row, i)] - dot) * inv_d[i];
         }
         for i in (0..n).rev() {
-            let mut x = y[i];
-            for k in i + 1..n {
-                x -= l[(k, i)] * out[(k, c)];
+            y[i] *= inv_d[i];
+            let yi = y[i];
+            for (yk, lik) in y[..i].iter_mut().zip(&l[i][..i]) {
+                *yk -= lik * yi;
             }
-            out[(i, c)] = x / l[(i, i)];
+        }
+        for (c, v) in y.iter().enumerate() {
+            out[(row, c)] = *v;
         }
     }
     true
@@ -211,8 +278,8 @@ macro_rules! pseudo_inverses {
         /// pseudo-inverse of the symmetric Gram matrix taken through its eigenvalues λ, `√λ`
         /// counting as a singular value. When every `√λ` clears the tolerance (checked exactly
         /// with a shifted Cholesky factorization against an upper bound of `σ_max`), the Gram
-        /// matrix is simply inverted by Cholesky; otherwise it is eigen-decomposed. Returns
-        /// the rank.
+        /// matrix is simply solved against by Cholesky; otherwise it is eigen-decomposed.
+        /// Returns the rank.
         fn $from_gram(
             m: &SMatrix<f64, $r, NV>,
             mt: &SMatrix<f64, NV, $r>,
@@ -222,13 +289,12 @@ macro_rules! pseudo_inverses {
         ) -> usize {
             let mut gram: SMatrix<f64, $r, $r> = m * mt;
             gram = (gram + gram.transpose()) * 0.5;
-            let mut inv: SMatrix<f64, $r, $r> = SMatrix::zeros();
             // trace ≥ λ_max, so this cut is at least the exact one.
             let cut = tol.cut(gram.trace().max(0.0).sqrt());
-            if rows > 0 && inverse_if_well_conditioned(&gram, rows, cut * cut, &mut inv) {
-                out.gemm(1.0, mt, &inv, 0.0);
+            if rows > 0 && solve_if_well_conditioned(&gram, rows, cut * cut, mt, out) {
                 return rows;
             }
+            let mut inv: SMatrix<f64, $r, $r> = SMatrix::zeros();
             let eig = SymmetricEigen::new(gram);
             let sigma_max = eig.eigenvalues.max().max(0.0).sqrt();
             let cut = tol.cut(sigma_max);
@@ -334,6 +400,41 @@ mod tests {
         let expected = a.cholesky().unwrap().solve(&b);
         locoman_test_support::assert_near!(x, expected, 1e-12);
         assert!(!mass.factor(&(-a)));
+    }
+
+    #[test]
+    fn tree_solves_with_many_right_hand_sides_match_a_dense_cholesky() {
+        // LocoMan's tree: four three-joint legs on the base, a three-joint arm on each front
+        // calf. A = LᵀL for a random L with that tree's pattern.
+        let mut body_parent = vec![0usize; NV - 5];
+        for leg in 0..4 {
+            let first = 1 + 3 * leg;
+            body_parent[first] = 0;
+            body_parent[first + 1] = first;
+            body_parent[first + 2] = first + 1;
+        }
+        for (arm, calf) in [3usize, 6].into_iter().enumerate() {
+            let first = 13 + 3 * arm;
+            body_parent[first] = calf;
+            body_parent[first + 1] = first;
+            body_parent[first + 2] = first + 1;
+        }
+        let mut mass = MassFactor::new(&body_parent);
+        let noise = sample::<NV>(5);
+        let l = MatN::from_fn(|r, c| {
+            if r == c {
+                2.0 + noise[(r, c)].abs()
+            } else {
+                noise[(r, c)] * mass.pattern[(r, c)]
+            }
+        });
+        let a = l.transpose() * l;
+        assert!(mass.factor(&a));
+        let m = sample::<12>(6);
+        let mut out = SMatrix::<f64, NV, 12>::zeros();
+        mass.solve_transposed(&m, &mut out);
+        let expected = a.cholesky().unwrap().solve(&m.transpose());
+        locoman_test_support::assert_near!(out, expected, 1e-10);
     }
 
     #[test]

@@ -56,6 +56,7 @@
 
 #![allow(non_snake_case)] // Matrix names carry their meaning (A, J_c, N).
 
+mod active_set;
 mod config;
 mod hierarchy;
 mod linalg;
@@ -74,7 +75,7 @@ use locoman_description::Description;
 use locoman_model::{Data, Model, TaskFrames};
 use locoman_types::locoman::joint_command_t;
 use locoman_types::modes::ModeId;
-use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
+use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use std::time::Instant;
 
 /// Joints of LocoMan (12 leg + 6 arm).
@@ -293,9 +294,8 @@ pub struct Wbic {
     contact_jdot_v: SVector<f64, CONTACT_ROWS>,
     rows: Vec<TaskRows>,
     hierarchy: Hierarchy,
-    /// The QP on the four feet, and the one with the knee pads too (used when one is down).
+    /// The QP on the four feet and the two knee pads.
     qp: ContactQp,
-    qp_knees: ContactQp,
     last_solved: Option<([bool; MAX_CONTACTS], [[f64; 3]; MAX_CONTACTS])>,
     out: WbicOutput,
 }
@@ -339,23 +339,10 @@ impl Wbic {
         };
         let weight = model.total_mass() * model.gravity.norm();
 
-        // Scale the QP on a standing robot.
-        let mut data = Data::new(&model);
-        let mut frames_init = frames.clone();
-        let q0 = nominal_stand(0.28);
-        locoman_model::update(&model, &mut data, &q0, &[0.0; NV]);
-        frames_init.update(&model, &data);
-        let a_ff = Matrix6::from_fn(|r, c| data.mass_matrix[(r, c)]);
-        let jt_f = SMatrix::<f64, 6, CONTACT_ROWS>::from_fn(|r, c| {
-            frames_init.jacobians[contact_frame(c / 3)][(c % 3, r)]
-        });
-        let h_f = Vector6::from_fn(|r, _| data.bias[r]);
-        let qp = ContactQp::new(&config.qp, 4, &a_ff, &jt_f, &h_f).map_err(WbicError::Setup)?;
-        let qp_knees = ContactQp::new(&config.qp, MAX_CONTACTS, &a_ff, &jt_f, &h_f)
-            .map_err(WbicError::Setup)?;
+        let qp = ContactQp::new(&config.qp, MAX_CONTACTS).map_err(WbicError::Setup)?;
 
         let mut wbic = Wbic {
-            data,
+            data: Data::new(&model),
             frames,
             config,
             tol,
@@ -370,13 +357,12 @@ impl Wbic {
             rows: Vec::with_capacity(MAX_TASKS),
             hierarchy: Hierarchy::default(),
             qp,
-            qp_knees,
             last_solved: None,
             out: WbicOutput::default(),
             model,
         };
-        // One tick on a standing robot: the solver sets up what it allocates on its first
-        // solve, so that no tick allocates after `new`.
+        // One tick on a standing robot, with and without the knee pads: a set-up fault shows
+        // here, not in the first control tick.
         let q = nominal_stand(0.28);
         let tasks = [
             Task {
@@ -432,18 +418,12 @@ impl Wbic {
     /// on (see [`ContactQp::set_load_limit`]); `[1.0; 4]` (the default) lifts the limit.
     pub fn set_load_limit(&mut self, fraction: [f64; 4]) {
         self.qp.set_load_limit(fraction);
-        self.qp_knees.set_load_limit(fraction);
     }
 
-    /// Changes the QP's iteration limit (set-up time only: this allocates). A limit too small
-    /// to converge exercises the fallback path.
-    pub fn set_qp_iteration_limit(&mut self, max_iterations: u32) -> Result<(), WbicError> {
-        self.qp
-            .set_max_iterations(max_iterations)
-            .map_err(WbicError::Setup)?;
-        self.qp_knees
-            .set_max_iterations(max_iterations)
-            .map_err(WbicError::Setup)
+    /// Changes the QP's iteration limit. A limit too small to converge exercises the fallback
+    /// path.
+    pub fn set_qp_iteration_limit(&mut self, max_iterations: u32) {
+        self.qp.set_max_iterations(max_iterations);
     }
 
     /// The output of the last successful tick.
@@ -599,13 +579,8 @@ impl Wbic {
             self.frames.jacobians[contact_frame(c / 3)][(c % 3, r)]
         });
         let h_f = h.fixed_rows::<6>(0).into_owned();
-        let qp = if input.knees.iter().any(|k| *k) {
-            &mut self.qp_knees
-        } else {
-            &mut self.qp
-        };
-        let status = qp.solve(&a_ff, &jt_f, &h_f, &contacts);
-        let (solved, iterations) = (qp.forces, qp.iterations);
+        let status = self.qp.solve(&a_ff, &jt_f, &h_f, &contacts);
+        let (solved, iterations) = (self.qp.forces, self.qp.iterations);
         let t3 = Instant::now();
         let n_contacts = contacts.iter().filter(|s| **s).count();
         let (forces, fallback) = if status.is_solution() {
