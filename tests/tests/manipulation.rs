@@ -591,7 +591,7 @@ fn refused_requests_say_why_and_nothing_moves() {
     let f = Figures::new("refusals", &[("seed", "")]);
     let seed = seeds_or(1)[0];
     let o = f.run(seed, |sim, log| {
-        let mut run = ClosedLoop::new(URL, scenario, 14.0, log);
+        let mut run = ClosedLoop::new(URL, scenario, 21.5, log);
         run.sim = sim;
         run
     });
@@ -646,6 +646,11 @@ fn refused_requests_say_why_and_nothing_moves() {
             controller_status_t::FSM_SINGLE_FOOT_MANIPULATION,
             "passes through stance",
         ),
+        (
+            19.5,
+            controller_status_t::FSM_STANCE,
+            "not at the stand pose",
+        ),
     ] {
         let s = status_after(at);
         assert_eq!(s.1, fsm, "at {at} s: {s:?}");
@@ -655,25 +660,35 @@ fn refused_requests_say_why_and_nothing_moves() {
             s.2
         );
     }
-    // The foot did not move while its targets were refused (truth, 5.9 to 9.4 s).
-    let foot = |t: f64| {
+    // The truth sample at `t` s, and the most a point of it moved over `span` from its start.
+    let truth_at = |t: f64| {
         run.truth
             .iter()
             .find(|x| x.1 as f64 * 1e-6 >= t)
             .expect("truth")
-            .3
     };
-    let still = (5.9..9.4)
-        .step_by_f64(0.1)
-        .into_iter()
-        .map(|t| (foot(t) - foot(5.9)).norm())
-        .fold(0.0, f64::max);
+    let moved = |span: std::ops::Range<f64>, point: &dyn Fn(&TruthSample) -> Vector3<f64>| {
+        let start = point(truth_at(span.start));
+        span.step_by_f64(0.1)
+            .into_iter()
+            .map(|t| (point(truth_at(t)) - start).norm())
+            .fold(0.0, f64::max)
+    };
+    // The foot did not move while its targets were refused (truth, 5.9 to 9.4 s).
+    let still = moved(5.9..9.4, &|x| x.3);
     println!(
         "foot moved at most {:.2} mm while its targets were refused",
         still * 1e3
     );
     assert!(still < 0.001, "the foot moved {still} m"); // measured 0.45 mm
-                                                        // And the mode was left properly afterwards.
+                                                        // Bimanual after a trot (the feet under the hips) is refused and the trunk stays put.
+    let trunk_moved = moved(19.4..21.4, &|x| x.2.translation.vector);
+    println!(
+        "trunk moved at most {:.2} mm after the bimanual request was refused",
+        trunk_moved * 1e3
+    );
+    assert!(trunk_moved < 0.002, "the trunk moved {trunk_moved} m");
+    // And the mode was left properly afterwards.
     assert_eq!(
         run.statuses.last().expect("statuses").1,
         controller_status_t::FSM_STANCE

@@ -95,6 +95,12 @@ pub struct BimanualConfig {
     /// Smallest distance of the centre of mass from the edge of the support along the plan,
     /// m. Default 0.03.
     pub com_margin: f64,
+    /// Farthest any foot may stand from its place in the stand pose (trunk frame,
+    /// horizontally) for a bimanual request to be accepted, m. Default 0.03. The kneel is
+    /// planned in the sagittal plane and checked for support front to back only; sideways it
+    /// relies on the stand pose's width. A trot leaves the feet under the hips (a third of
+    /// that width); kneeling from there rolled the robot over.
+    pub stance_tolerance: f64,
     /// How far behind the rear feet the centre of mass is moved while the front feet still
     /// stand (K2), m: as far as the front legs reach with a margin (they stretch forward as
     /// the trunk goes back). Default 0.06 (at 0.075 the front legs are at their reach).
@@ -140,6 +146,7 @@ impl Default for BimanualConfig {
         BimanualConfig {
             sit_pitch: 1.2,
             com_margin: 0.03,
+            stance_tolerance: 0.03,
             shift_com: 0.06,
             knee_press: 0.003,
             front_tucked: [0.06, 0.0, -0.14],
@@ -163,6 +170,7 @@ impl BimanualConfig {
         check_fields!(s, "bimanual", self, {
             sit_pitch: 0.3 ..= 1.45,
             com_margin: 0 ..= 0.1,
+            stance_tolerance: 0 ..= 0.1,
             shift_com: 0 ..= 0.15,
             knee_press: 0 ..= 0.02,
             front_tucked[0]: -0.2 ..= 0.3,
@@ -257,6 +265,8 @@ fn wrap(a: f64) -> f64 {
 /// Why a plan was refused.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PlanError {
+    /// A foot is farther than `bimanual.stance_tolerance` from its stand-pose place.
+    Stance,
     JointLimits,
     FrontReach,
     Support,
@@ -265,6 +275,9 @@ pub enum PlanError {
 impl PlanError {
     pub fn describe(self) -> &'static str {
         match self {
+            PlanError::Stance => {
+                "bimanual request refused: the feet are not at the stand pose (bimanual.stance_tolerance; a trot leaves them under the hips)"
+            }
             PlanError::JointLimits => {
                 "bimanual request refused: the planned kneel leaves the rear legs' joint limits (manipulation.joint_margin)"
             }
@@ -307,6 +320,15 @@ impl Plan {
     pub fn new(ctx: &mut TickContext<'_>, yaw: f64) -> Result<Plan, PlanError> {
         let b = &ctx.cfg.bimanual;
         let m = &ctx.cfg.manipulation;
+        let off_pose = (0..4).any(|k| {
+            (ctx.legs.foot_position[k] - ctx.posture.nominal_feet[k])
+                .xy()
+                .norm()
+                > b.stance_tolerance
+        });
+        if off_pose {
+            return Err(PlanError::Stance);
+        }
         let feet = feet_world(ctx);
         let origin = (feet[2] + feet[3]) / 2.0;
         let h = heading(yaw);
