@@ -26,7 +26,7 @@ use locoman_types::locoman::joint_command_t;
 use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{Rotation3, Vector3};
 
-use super::manipulation::{smooth, ManipulationConfig};
+use super::manipulation::{smooth, within_limits, ManipulationConfig};
 use super::{
     Drive, Locomotion, Mode, ModeHooks, Request, Stance, Step, TaskStack, TickContext, Traits,
 };
@@ -309,7 +309,8 @@ impl ModeHooks for LocoManipulation {
 
     /// The manipulating arm's goals: while trotting solved for the torso where it is
     /// (`arm_goal_from_measured_torso`), in every stage led by their rate and offset by the
-    /// torque over the servos' stiffness; stance once the arm is stowed.
+    /// torque over the servos' stiffness, then kept inside the joint limits less
+    /// `manipulation.joint_margin`; stance once the arm is stowed.
     fn finish(&mut self, ctx: &mut TickContext<'_>, cmd: &mut joint_command_t) -> Option<Mode> {
         let a = self.side.arm().first_joint();
         if self.stage == LocoStage::Trot {
@@ -325,6 +326,8 @@ impl ModeHooks for LocoManipulation {
             if k > 0.0 {
                 cmd.q_des[j] += cmd.tau_ff[j] / k;
             }
+            // Whatever the torso did, the servo is never sent beyond its joint's range.
+            cmd.q_des[j] = within_limits(cmd.q_des[j], ctx.reach.joint_limits(j), m.joint_margin);
         }
         (self.stage == LocoStage::Done).then(|| Mode::Stance(Stance::enter(ctx, false)))
     }

@@ -571,8 +571,32 @@ pub fn mirrored_foothold(
     p
 }
 
+/// `q` inside the joint's limits `(lower, upper)` less `margin` at each end (the middle of the
+/// range if the margin leaves none). A NaN `q` is returned as it is, for the command's
+/// own check to refuse.
+pub fn within_limits(q: f64, (lower, upper): (f64, f64), margin: f64) -> f64 {
+    let (lo, hi) = (lower + margin, upper - margin);
+    if q.is_nan() {
+        q
+    } else if lo > hi {
+        0.5 * (lower + upper)
+    } else {
+        q.max(lo).min(hi)
+    }
+}
+
 #[cfg(test)]
 mod tests {
+    #[test]
+    fn a_goal_is_kept_inside_the_joint_range_less_the_margin() {
+        let range = (-1.0, 2.0);
+        assert_eq!(within_limits(0.5, range, 0.1), 0.5);
+        assert_eq!(within_limits(3.0, range, 0.1), 1.9);
+        assert_eq!(within_limits(-4.0, range, 0.1), -0.9);
+        assert_eq!(within_limits(1.0, (0.0, 0.1), 0.2), 0.05);
+        assert!(within_limits(f64::NAN, range, 0.1).is_nan());
+    }
+
     use super::*;
 
     #[test]
