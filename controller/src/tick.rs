@@ -321,6 +321,7 @@ impl Controller {
             foot_position: [Vector3::zeros(); 4],
             foot_velocity: [Vector3::zeros(); 4],
             contact,
+            standing: plan.iter().all(|&p| p >= 1.0),
         };
         // The estimators get the feet's contact points (see `LegKinematics::contact_points`).
         let (p, v) = self

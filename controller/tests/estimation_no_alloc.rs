@@ -22,6 +22,8 @@ fn input(k: usize, contact: [f64; 4]) -> EstimatorInput {
         foot_position: base.map(|(x, y)| Vector3::new(x - 0.03 * s, y, -0.26 + 0.01 * s)),
         foot_velocity: [Vector3::new(-0.36 * s, 0.0, 0.12 * s); 4],
         contact,
+        // Standing whenever all four feet are down: the heading drift's line fit runs too.
+        standing: contact.iter().all(|&w| w >= 1.0),
     };
     if k % 97 == 0 {
         i.foot_velocity[1].y = f64::NAN;

@@ -103,15 +103,10 @@ fn main() -> ExitCode {
         eprintln!("the controller refused increments");
         return ExitCode::FAILURE;
     }
-    // After the grasp: stance a second later; bimanual once the exit (4.75 s) and stance's
-    // dwell are over; both grippers up 5 cm once it holds (its entry takes about 11 s); back
-    // to stance, whose exit takes about 12 s; loco-manipulation after stance's dwell; the trot
-    // once the arm is unfolded and turned (3.5 s).
+    // After the grasp: stance a second later; loco-manipulation once the exit (4.75 s) and
+    // stance's dwell are over; the trot once the arm is unfolded and turned (3.5 s).
     let stance = (done + 1.0).ceil();
-    let bimanual = stance + 5.5;
-    let both = bimanual + 11.5;
-    let stance_bimanual = both + 2.0;
-    let loco = stance_bimanual + 13.0;
+    let loco = stance + 5.5;
     let trot = loco + 4.0;
     let stop = trot + 1.0 + TROT_S;
     // The swings finish and the arm stows (2 s) after the stance request.
@@ -122,9 +117,8 @@ fn main() -> ExitCode {
         "# A tour of the modes in the cube scene (`scene`; scripts/run-sim.sh picks it): stand up;
 # single-foot manipulation, the right foot stepped 5 cm forward, 3 cm up and back; stance;
 # single-gripper manipulation (right): open, approach the cube, close on it, lift it 10 cm, hold
-# it {HOLD_S} s, put it back on its table and let go; stance; bimanual manipulation, both
-# grippers 5 cm up; stance; loco-manipulation (right), trotting {dist:.0} m backward, away from
-# the table; stance.
+# it {HOLD_S} s, put it back on its table and let go; stance; loco-manipulation (right), trotting
+# {dist:.0} m backward, away from the table; stance.
 #
 # The grasp's steps are tuned for seed 1 of the realistic sim profile and the default cube
 # position ([0.40, -0.15, 0.04]): they are the messages of an operator that watched the cube
@@ -132,7 +126,7 @@ fn main() -> ExitCode {
 # this tour, written by `cargo run --release -p locoman-tests --example manipulation_tour`.
 # Another seed, cube or controller setting needs them found again with that command.
 # `snapshot_at`: in the middle of the hold, for run-sim's snapshot.png.
-title = \"manipulation tour: single foot, grasp and lift the cube, bimanual, loco-manipulation\"
+title = \"manipulation tour: single foot, grasp and lift the cube, loco-manipulation\"
 scene = \"cube\"
 snapshot_at = {snapshot:.1}
 
@@ -141,18 +135,6 @@ snapshot_at = {snapshot:.1}
 {steps}# Back to stance, the cube on its table.
 [[step]]
 at = {stance:.1}
-mode = \"stance\"
-
-[[step]]
-at = {bimanual:.1}
-mode = \"bimanual_manipulation\"
-
-[[step]]
-at = {both:.1}
-ee_delta = {{ right = [0, 0, 0.05, 0, 0, 0], left = [0, 0, 0.05, 0, 0, 0] }}
-
-[[step]]
-at = {stance_bimanual:.1}
 mode = \"stance\"
 
 [[step]]

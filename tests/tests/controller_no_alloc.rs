@@ -22,24 +22,26 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
     let log = dir.join("controller-no-alloc.lcmlog");
     // The manipulation modes come first: a trot leaves the feet narrower than the stand pose,
     // and a single-foot or single-gripper request is then refused for too little support.
+    // Bimanual first of all: it is refused unless the feet stand at the stand pose, and a
+    // single-gripper exit leaves them a few centimetres off it.
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\
-                    [[step]]\nat = 7\nmode = \"single_foot_manipulation\"\n\
-                    [[step]]\nat = 9.5\nee_delta = { right = [0.05, 0, 0.05, 0, 0, 0] }\n\
-                    [[step]]\nat = 10.5\nee_delta = { right = [0, 0.5, 0, 0, 0, 0] }\n\
-                    [[step]]\nat = 11\nmode = \"stance\"\n\
-                    [[step]]\nat = 15\nmode = \"single_gripper_manipulation\"\nside = \"left\"\n\
-                    [[step]]\nat = 19.5\nee_delta = { left = [0.03, 0, 0.03, 0, 0.3, 0] }\ngripper = [0, 1]\n\
-                    [[step]]\nat = 20.5\nmode = \"stance\"\n\
-                    [[step]]\nat = 26.5\nmode = \"bimanual_manipulation\"\n\
-                    [[step]]\nat = 37.5\nee_delta = { right = [0.03, 0, 0.03, 0, 0.3, 0], left = [0, 0.03, 0, 0.2, 0, 0] }\ngripper = [1, 1]\n\
-                    [[step]]\nat = 38.5\nmode = \"stance\"\n\
-                    [[step]]\nat = 50\nmode = \"loco_manipulation\"\n\
-                    [[step]]\nat = 54\nvelocity = [0.2, 0, 0]\n\
-                    [[step]]\nat = 56\nvelocity = [0, 0, 0]\nmode = \"stance\"\n\
-                    [[step]]\nat = 59.5\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
-                    [[step]]\nat = 63.5\nmode = \"stance\"\nvelocity = [0, 0, 0]\n\
-                    [[step]]\nat = 66.5\n";
-    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 66.5, &log);
+                    [[step]]\nat = 7\nmode = \"bimanual_manipulation\"\n\
+                    [[step]]\nat = 18\nee_delta = { right = [0.03, 0, 0.03, 0, 0.3, 0], left = [0, 0.03, 0, 0.2, 0, 0] }\ngripper = [1, 1]\n\
+                    [[step]]\nat = 19\nmode = \"stance\"\n\
+                    [[step]]\nat = 35\nmode = \"single_foot_manipulation\"\n\
+                    [[step]]\nat = 37.5\nee_delta = { right = [0.05, 0, 0.05, 0, 0, 0] }\n\
+                    [[step]]\nat = 38.5\nee_delta = { right = [0, 0.5, 0, 0, 0, 0] }\n\
+                    [[step]]\nat = 39\nmode = \"stance\"\n\
+                    [[step]]\nat = 43\nmode = \"single_gripper_manipulation\"\nside = \"left\"\n\
+                    [[step]]\nat = 47.5\nee_delta = { left = [0.03, 0, 0.03, 0, 0.3, 0] }\ngripper = [0, 1]\n\
+                    [[step]]\nat = 48.5\nmode = \"stance\"\n\
+                    [[step]]\nat = 54.5\nmode = \"loco_manipulation\"\n\
+                    [[step]]\nat = 58.5\nvelocity = [0.2, 0, 0]\n\
+                    [[step]]\nat = 60.5\nvelocity = [0, 0, 0]\nmode = \"stance\"\n\
+                    [[step]]\nat = 64\nmode = \"locomotion\"\nvelocity = [0.3, 0, 0.2]\n\
+                    [[step]]\nat = 68\nmode = \"stance\"\nvelocity = [0, 0, 0]\n\
+                    [[step]]\nat = 71\n";
+    let mut run = ClosedLoop::new("udpm://239.255.76.67:7781?ttl=0", scenario, 71.0, &log);
     run.sim.initial_pose = locoman_sim::InitialPose::OnBack;
     run.run_in_process();
 

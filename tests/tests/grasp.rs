@@ -212,7 +212,7 @@ fn runs_with_an_operator_repeat_byte_for_byte() {
 /// The shipped tour of the modes (`controller/scenarios/manipulation.toml`, seed 1, the cube
 /// scene) replays its operator's grasp: the modes in order and back to stance, the cube held
 /// 10 cm up through the hold (the middle of which is the scenario's `snapshot_at`), put back
-/// on its table and let go, bimanual manipulation, then 3 m of loco-manipulation.
+/// on its table and let go, then 3 m of loco-manipulation.
 #[test]
 fn the_manipulation_tour_grasps_holds_and_puts_back_the_cube() {
     use locoman_operator::scenario::Scenario;
@@ -286,8 +286,6 @@ fn the_manipulation_tour_grasps_holds_and_puts_back_the_cube() {
             c::FSM_SINGLE_FOOT_MANIPULATION,
             c::FSM_STANCE,
             c::FSM_SINGLE_GRIPPER_MANIPULATION,
-            c::FSM_STANCE,
-            c::FSM_BIMANUAL_MANIPULATION,
             c::FSM_STANCE,
             c::FSM_LOCO_MANIPULATION,
             c::FSM_STANCE,

@@ -559,12 +559,11 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     f.at_least("entered and returned", 1.0);
     f.at_most("damped", 0.0);
     f.at_most("watchdog trips", 0.0);
-    // The issue asks 5°: worst 4.96 / 5.36° (right / left; 18 of the 20 left seeds under 4.6°,
-    // seed 11 5.01°, seed 7 5.36°) with Table VI's swing legs 20 / 0.8. Swing legs of 60 / 2
-    // gave 4.5 / 4.8° but are not the paper's gains (docs/MANIPULATION.md). What is left is
-    // mostly the IMU's yaw drift (the target is held in the Kalman filter's world, whose yaw
-    // drifts with the IMU's, up to 3° over the 26 s) and the trunk's roll in the trot.
-    f.at_most("gripper orientation deviation", 6.0);
+    // The issue asks 5°: worst 4.36 / 4.47° (right / left). Before the Kalman filter took the
+    // IMU's yaw drift out of its heading (estimation::heading) it was 4.96 / 5.35°: the target
+    // is held in the filter's world, which turned with the IMU's drift (up to 3° over the
+    // 26 s). What is left is the trot: the gripper rolls by up to 3–4° at touch-downs.
+    f.at_most("gripper orientation deviation", 5.0);
     // Least 5.057 m (26 s at 0.2 m/s is 5.2 m).
     f.at_least("distance trotted", 5.0);
     // Plain trot's limits (tests/sweeps.rs) but for the RMS forward error: worst 0.047 m/s

@@ -83,6 +83,10 @@ pub struct EstimatorConfig {
     pub contact_plan_weight: f64,
     /// Whether foot forces are read: "auto", "present" or "absent". Default "auto".
     pub force_sensor: ForceSensor,
+    /// How long the robot must stand (all four feet planned down) before the Kalman filter
+    /// takes the IMU's yaw drift from the feet ([`super::heading`]), s. Default 2. 0 turns the
+    /// drift estimate off (the IMU's yaw as it is). Allowed 0 ..= 60.
+    pub heading_drift_time: f64,
 }
 
 impl Default for EstimatorConfig {
@@ -104,6 +108,7 @@ impl Default for EstimatorConfig {
             contact_force_width: 5.0,
             contact_plan_weight: 0.3,
             force_sensor: ForceSensor::Auto,
+            heading_drift_time: 2.0,
         }
     }
 }
@@ -124,11 +129,16 @@ impl EstimatorConfig {
     /// );
     /// ```
     pub fn validate(&self, source_name: &str) -> Result<(), ConfigError> {
-        let checks: [(&str, f64, Range); 15] = [
+        let checks: [(&str, f64, Range); 16] = [
             (
                 "gravity",
                 self.gravity,
                 Range::closed(9.0, 10.0, "9 ..= 10"),
+            ),
+            (
+                "heading_drift_time",
+                self.heading_drift_time,
+                Range::closed(0.0, 60.0, "0 ..= 60"),
             ),
             (
                 "foot_radius",

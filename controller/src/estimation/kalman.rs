@@ -6,6 +6,7 @@
 
 use nalgebra::{Matrix3, SMatrix, SVector, UnitQuaternion, Vector3};
 
+use super::heading::HeadingDrift;
 use super::{BaseEstimate, EstimateStatus, EstimatorConfig, EstimatorInput, EstimatorKind};
 
 /// State size: base position (0..3), base velocity (3..6), foot i's position (6 + 3i..9 + 3i),
@@ -29,7 +30,8 @@ const INITIAL_XY_VARIANCE: f64 = 1e-8;
 
 /// Kalman filter for locomotion (DESIGN.md §6): IMU acceleration fused with stance-leg
 /// kinematics. It estimates base position — x, y and z — and velocity in the zero-yaw world
-/// frame (module docs), and takes the orientation from the IMU.
+/// frame (module docs), and takes the orientation from the IMU, less the IMU's yaw drift as
+/// measured against the feet while the robot stands ([`super::heading`]).
 ///
 /// - **State** (world frame): base position `p`, base velocity `v`, foot positions `p_f,i`.
 /// - **Predict** with `R = R_yaw0ᵀ R_imu` and the specific force `a` (body): `p += v dt +
@@ -46,7 +48,8 @@ const INITIAL_XY_VARIANCE: f64 = 1e-8;
 /// - Each foot's 7 measurements are applied as one block (noises of different feet are
 ///   independent, so four blocks equal one 28-row update).
 ///
-/// The orientation output is `R`, the angular velocity the gyro's; no IMU bias is estimated.
+/// The orientation output is `R`, the angular velocity the gyro's; of the IMU's errors only the
+/// yaw drift is estimated (no gyro or accelerometer bias).
 /// Inputs with a non-finite number or a bad `dt` are rejected and a non-finite result is
 /// undone (module docs, "Faults"): the estimate never holds NaN.
 #[derive(Debug, Clone)]
@@ -69,6 +72,9 @@ pub struct KalmanEstimator {
     P: StateMatrix,
     /// `R_yaw0ᵀ`: turns the IMU's world into the zero-yaw world.
     yaw0_inv: UnitQuaternion<f64>,
+    /// The IMU's yaw drift, measured while standing, and `R_z(−correction)`, which takes it out.
+    heading: HeadingDrift,
+    heading_fix: UnitQuaternion<f64>,
     estimate: BaseEstimate,
     status: EstimateStatus,
     /// A reset has succeeded.
@@ -104,6 +110,8 @@ impl KalmanEstimator {
             x: StateVector::zeros(),
             P: StateMatrix::identity(),
             yaw0_inv: UnitQuaternion::identity(),
+            heading: HeadingDrift::new(cfg.heading_drift_time),
+            heading_fix: UnitQuaternion::identity(),
             estimate: BaseEstimate::default(),
             status: EstimateStatus::NotReset,
             initialized: false,
@@ -126,6 +134,8 @@ impl KalmanEstimator {
         let R_imu = input.imu_quat.to_rotation_matrix();
         let yaw0 = R_imu[(1, 0)].atan2(R_imu[(0, 0)]);
         self.yaw0_inv = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -yaw0);
+        self.heading.restart();
+        self.heading_fix = UnitQuaternion::identity();
         let R = *(self.yaw0_inv * input.imu_quat)
             .to_rotation_matrix()
             .matrix();
@@ -187,9 +197,14 @@ impl KalmanEstimator {
             return &self.estimate;
         }
         let (x_before, P_before) = (self.x, self.P);
-        let R = *(self.yaw0_inv * input.imu_quat)
-            .to_rotation_matrix()
-            .matrix();
+        let (heading_before, fix_before) = (self.heading.clone(), self.heading_fix);
+        let q_imu = self.yaw0_inv * input.imu_quat;
+        let (imu_yaw, feet_heading) = levelled_headings(&q_imu, &input.foot_position);
+        let correction = self
+            .heading
+            .update(imu_yaw, feet_heading, input.standing, dt);
+        self.heading_fix = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -correction);
+        let R = *(self.heading_fix * q_imu).to_rotation_matrix().matrix();
         let w = input.contact_clamped();
         let inflation = w.map(|w| self.inflation(w));
 
@@ -203,6 +218,8 @@ impl KalmanEstimator {
         if !(finite && positive_definite) {
             self.x = x_before;
             self.P = P_before;
+            self.heading = heading_before;
+            self.heading_fix = fix_before;
             self.status = EstimateStatus::NumericalFailure;
             return &self.estimate;
         }
@@ -374,12 +391,28 @@ impl KalmanEstimator {
     fn publish(&mut self, input: &EstimatorInput, w: &[f64; 4]) {
         self.estimate = BaseEstimate {
             position: self.x.fixed_rows::<3>(0).into_owned(),
-            orientation: self.yaw0_inv * input.imu_quat,
+            orientation: self.heading_fix * self.yaw0_inv * input.imu_quat,
             velocity: self.x.fixed_rows::<3>(3).into_owned(),
             angular_velocity: input.gyro,
             contact: *w,
             kind: EstimatorKind::Kalman,
         };
+    }
+}
+
+/// The yaw of `q` (body → world) and the heading of the line from the rear feet's midpoint to
+/// the front feet's in the body frame levelled by `q`'s roll and pitch, rad.
+fn levelled_headings(q: &UnitQuaternion<f64>, feet: &[Vector3<f64>; 4]) -> (f64, f64) {
+    let yaw = q.euler_angles().2;
+    let level = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), -yaw) * q;
+    let axis = level * ((feet[0] + feet[1]) - (feet[2] + feet[3]));
+    (yaw, axis.y.atan2(axis.x))
+}
+
+impl KalmanEstimator {
+    /// The IMU's yaw drift rate the filter has measured so far, rad/s.
+    pub fn heading_drift_rate(&self) -> f64 {
+        self.heading.rate()
     }
 }
 

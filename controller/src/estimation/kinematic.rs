@@ -613,6 +613,7 @@ mod tests {
             foot_position: r,
             foot_velocity: r_dot,
             contact,
+            standing: contact.iter().all(|&w| w >= 1.0),
         }
     }
 

@@ -34,6 +34,7 @@
 //!     foot_position: feet,
 //!     foot_velocity: [Vector3::zeros(); 4],
 //!     contact: [0.0; 4],
+//!     standing: true,
 //! };
 //! input.contact = contact.update([1.0; 4], [0.0; 4]); // no force sensor: the plan
 //! kf.reset(&input);
@@ -92,6 +93,7 @@
 
 mod config;
 mod contact;
+pub mod heading;
 mod kalman;
 mod kinematic;
 mod select;
@@ -203,6 +205,10 @@ pub struct EstimatorInput {
     pub foot_velocity: [Vector3<f64>; 4],
     /// Contact weight 0..1 (from [`ContactEstimator`]); values outside are clamped.
     pub contact: [f64; 4],
+    /// The mode stands: all four feet are meant to be down and none is stepped (stance, a
+    /// manipulation mode before it lifts a foot). The Kalman filter then measures the IMU's
+    /// yaw drift against the feet ([`heading`]).
+    pub standing: bool,
 }
 
 impl EstimatorInput {

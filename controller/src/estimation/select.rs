@@ -120,6 +120,7 @@ mod tests {
                 .map(|(x, y)| Vector3::new(x, y, -0.26)),
             foot_velocity: [Vector3::zeros(); 4],
             contact: [1.0; 4],
+            standing: true,
         }
     }
 

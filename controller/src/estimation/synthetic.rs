@@ -225,6 +225,7 @@ pub fn sense(truth: &Truth, noise: &Noise, dt: f64, rng: &mut StdRng) -> Estimat
         foot_position: truth.r.map(|r| r + noise3(rng, noise.foot_position)),
         foot_velocity: truth.r_dot.map(|v| v + noise3(rng, noise.foot_velocity)),
         contact: truth.plan,
+        standing: truth.plan.iter().all(|&w| w >= 1.0),
     }
 }
 

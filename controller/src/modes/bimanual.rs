@@ -97,9 +97,12 @@ pub struct BimanualConfig {
     pub com_margin: f64,
     /// Farthest any foot may stand from its place in the stand pose (trunk frame,
     /// horizontally) for a bimanual request to be accepted, m. Default 0.03. The kneel is
-    /// planned in the sagittal plane and checked for support front to back only; sideways it
-    /// relies on the stand pose's width. A trot leaves the feet under the hips (a third of
-    /// that width); kneeling from there rolled the robot over.
+    /// planned in the sagittal plane and checked for support front to back only, and it has
+    /// been tried from little else than the stand pose: from stand-up's stance (a few
+    /// centimetres off it with the realistic profile's start) on 20 of 20 seeds; a trot leaves
+    /// the feet under the hips (a third of the stand pose's width), and kneeling from there
+    /// rolled the robot over; a single-gripper exit left one run just under 3 cm off (it went
+    /// through) and one at 3.06 cm (let through in a trial, it fell).
     pub stance_tolerance: f64,
     /// How far behind the rear feet the centre of mass is moved while the front feet still
     /// stand (K2), m: as far as the front legs reach with a margin (they stretch forward as
