@@ -93,12 +93,14 @@ fn a_full_tick_allocates_nothing_after_warm_up() {
         fallbacks += usize::from(tick(&mut wbic, k, &mut q, &mut v));
     }
     let allocated = alloc_count::allocations() - before;
+    println!("{fallbacks} of 200 ticks took the fallback");
     assert_eq!(
         allocated, 0,
         "200 fallback ticks allocated {allocated} times"
     );
+    // 56 measured: the ticks whose QP needs an active row.
     assert!(
-        fallbacks > 20,
+        fallbacks > 40,
         "only {fallbacks} of 200 ticks took the fallback"
     );
 }

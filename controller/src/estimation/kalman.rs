@@ -596,6 +596,51 @@ mod tests {
         assert!((kf.estimate().position.z - expected_height).abs() < 0.005);
     }
 
+    #[test]
+    fn a_standing_robots_imu_yaw_drift_is_measured_and_taken_out_of_the_heading() {
+        // Standing still (the feet planned down) with an IMU whose yaw drifts at 0.002 rad/s:
+        // after heading_drift_time the filter has the rate, and from then on its heading
+        // stays put although the IMU's keeps turning.
+        let drift = 0.002;
+        let cfg = EstimatorConfig::default();
+        let mut kf = KalmanEstimator::new(&cfg);
+        let mut input = standing_input();
+        assert!(input.standing);
+        let q0 = input.imu_quat;
+        kf.reset(&input);
+        let yaw_at = |kf: &KalmanEstimator| kf.estimate().orientation.euler_angles().2;
+        let ticks = (10.0 / DT) as usize;
+        let mut yaw_5s = 0.0;
+        for k in 1..=ticks {
+            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), drift * k as f64 * DT);
+            input.imu_quat = turn * q0;
+            kf.update(&input);
+            if k == ticks / 2 {
+                yaw_5s = yaw_at(&kf);
+            }
+        }
+        let rate = kf.heading_drift_rate();
+        let moved = yaw_at(&kf) - yaw_5s;
+        println!(
+            "rate {rate:.6} rad/s, heading moved {:.4}° from 5 s to 10 s",
+            moved.to_degrees()
+        );
+        assert!((rate - drift).abs() < 1e-9, "rate {rate}");
+        assert!(moved.abs() < 1e-6, "the heading moved {moved} rad");
+        // Not standing: the same drift is left in the heading.
+        let mut kf = KalmanEstimator::new(&cfg);
+        input.standing = false;
+        input.imu_quat = q0;
+        kf.reset(&input);
+        for k in 1..=ticks {
+            let turn = UnitQuaternion::from_axis_angle(&Vector3::z_axis(), drift * k as f64 * DT);
+            input.imu_quat = turn * q0;
+            kf.update(&input);
+        }
+        assert_eq!(kf.heading_drift_rate(), 0.0);
+        assert!((yaw_at(&kf) - drift * 10.0).abs() < 1e-9);
+    }
+
     const FOOT_RADIUS_TEST: f64 = 0.02;
 
     #[test]

@@ -587,6 +587,8 @@ pub fn within_limits(q: f64, (lower, upper): (f64, f64), margin: f64) -> f64 {
 
 #[cfg(test)]
 mod tests {
+    use super::*;
+
     #[test]
     fn a_goal_is_kept_inside_the_joint_range_less_the_margin() {
         let range = (-1.0, 2.0);
@@ -596,8 +598,6 @@ mod tests {
         assert_eq!(within_limits(1.0, (0.0, 0.1), 0.2), 0.05);
         assert!(within_limits(f64::NAN, range, 0.1).is_nan());
     }
-
-    use super::*;
 
     #[test]
     fn the_follower_reaches_its_target_within_its_limits() {

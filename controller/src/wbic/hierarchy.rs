@@ -99,16 +99,7 @@ impl<const R: usize> Contact<R> {
         cols: &[usize],
         out: &mut SMatrix<f64, 3, NV>,
     ) {
-        let p = &self.pinv[chain];
-        let mut jp = SMatrix::<f64, 3, R>::zeros();
-        for r in 0..R {
-            for &c in cols {
-                let x = p[(c, r)];
-                for a in 0..3 {
-                    jp[(a, r)] += j[(a, c)] * x;
-                }
-            }
-        }
+        let jp = sparse_product(j, cols, &self.pinv[chain]);
         out.copy_from(j);
         out.gemm(-1.0, &jp, &self.jacobian, 1.0);
     }
@@ -230,16 +221,7 @@ impl Hierarchy {
                     self.contact12.project(chain, j, cols, &mut j_pre);
                 }
                 for k in 0..i {
-                    let p = &self.task_pinv[chain][k];
-                    let mut jp = SMatrix::<f64, 3, 3>::zeros();
-                    for r in 0..3 {
-                        for &c in cols {
-                            let x = p[(c, r)];
-                            for a in 0..3 {
-                                jp[(a, r)] += j[(a, c)] * x;
-                            }
-                        }
-                    }
+                    let jp = sparse_product(j, cols, &self.task_pinv[chain][k]);
                     j_pre.gemm(-1.0, &jp, &self.task_pre[chain][k], 1.0);
                 }
                 let pinv = &mut self.task_pinv[chain][i];
@@ -293,4 +275,22 @@ impl Hierarchy {
     pub fn null_space_dyn(&self) -> MatN {
         self.projector(1)
     }
+}
+
+/// `j p` for a `j` whose nonzero columns are `cols`.
+fn sparse_product<const R: usize>(
+    j: &SMatrix<f64, 3, NV>,
+    cols: &[usize],
+    p: &SMatrix<f64, NV, R>,
+) -> SMatrix<f64, 3, R> {
+    let mut jp = SMatrix::<f64, 3, R>::zeros();
+    for r in 0..R {
+        for &c in cols {
+            let x = p[(c, r)];
+            for a in 0..3 {
+                jp[(a, r)] += j[(a, c)] * x;
+            }
+        }
+    }
+    jp
 }
