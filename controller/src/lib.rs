@@ -26,6 +26,7 @@ pub mod config;
 pub mod estimation;
 pub mod gait;
 pub mod kinematics;
+pub mod load_centre;
 pub mod modes;
 pub mod process;
 mod range;

@@ -168,6 +168,7 @@ impl Controller {
                 stand_pose,
                 nominal_feet,
                 statics: StaticStance::new(desc)?,
+                load: crate::load_centre::LoadCentre::new(desc)?,
             },
             roll: [Vector3::zeros(); 4],
             touch_down: [None; 4],

@@ -20,8 +20,6 @@ fn a_controller_tick_allocates_nothing_after_warm_up() {
     locoman_test_support::in_netns!();
     let dir = std::path::PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
     let log = dir.join("controller-no-alloc.lcmlog");
-    // The manipulation modes come first: a trot leaves the feet narrower than the stand pose,
-    // and a single-foot or single-gripper request is then refused for too little support.
     // Bimanual first of all: it is refused unless the feet stand at the stand pose, and a
     // single-gripper exit leaves them a few centimetres off it.
     let scenario = "[[step]]\nat = 0\nmode = \"stance\"\n\

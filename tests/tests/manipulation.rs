@@ -559,18 +559,20 @@ fn loco_manipulation_sweep(name: &str, left: bool) {
     f.at_least("entered and returned", 1.0);
     f.at_most("damped", 0.0);
     f.at_most("watchdog trips", 0.0);
-    // The issue asks 5°: worst 4.36 / 4.47° (right / left). Before the Kalman filter took the
+    // The issue asks 5°: worst 4.13 / 4.28° (right / left). Before the Kalman filter took the
     // IMU's yaw drift out of its heading (estimation::heading) it was 4.96 / 5.35°: the target
     // is held in the filter's world, which turned with the IMU's drift (up to 3° over the
     // 26 s). What is left is the trot: the gripper rolls by up to 3–4° at touch-downs.
     f.at_most("gripper orientation deviation", 5.0);
-    // Least 5.057 m (26 s at 0.2 m/s is 5.2 m).
+    // Least 5.095 m (26 s at 0.2 m/s is 5.2 m).
     f.at_least("distance trotted", 5.0);
-    // Plain trot's limits (tests/sweeps.rs) but for the RMS forward error: worst 0.047 m/s
-    // here against 0.031 in plain trot at 0.3 m/s.
-    f.abs_at_most("mean forward error", 0.008); // worst −5.9 mm/s
-    f.at_most("RMS forward error", 0.07); // worst 0.047 m/s
-    f.at_most("RMS lateral error", 0.14); // worst 0.126 m/s
+    // "Velocity error as for plain trot": plain trot's limits (tests/sweeps.rs). The RMS
+    // forward error was 0.047 m/s (seed 11) before the footholds followed the measured weight
+    // (crate::load_centre): that seed's trunk centre of mass sits 1 cm forward and left, and
+    // plain trot gave 0.046 m/s on it too.
+    f.abs_at_most("mean forward error", 0.006); // worst −4.0 mm/s
+    f.at_most("RMS forward error", 0.045); // worst 0.031 m/s
+    f.at_most("RMS lateral error", 0.14); // worst 0.131 m/s
     f.at_most("commanded torque step", 25.0); // worst 19.5 N·m
 }
 
@@ -680,7 +682,7 @@ fn refused_requests_say_why_and_nothing_moves() {
         still * 1e3
     );
     assert!(still < 0.001, "the foot moved {still} m"); // measured 0.45 mm
-                                                        // Bimanual after a trot (the feet under the hips) is refused and the trunk stays put.
+                                                        // Bimanual with the torso moved off the feet is refused and the trunk stays put.
     let trunk_moved = moved(19.4..21.4, &|x| x.2.translation.vector);
     println!(
         "trunk moved at most {:.2} mm after the bimanual request was refused",

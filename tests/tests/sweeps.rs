@@ -127,17 +127,17 @@ fn trotting_at_0_3_m_s_tracks_velocity_over_10_seeds() {
     }
     f.print();
     f.at_least("upright", 1.0);
-    f.abs_at_most("mean forward error", 0.008); // worst −3.4 mm/s
-    f.at_most("RMS forward error", 0.045); // worst 0.031 m/s (0.022 before the drawn start pose)
+    f.abs_at_most("mean forward error", 0.006); // worst −2.3 mm/s (−3.4 before the footholds followed the weight)
+    f.at_most("RMS forward error", 0.045); // worst 0.026 m/s (0.031 before the footholds followed the measured weight, crate::load_centre; 0.046 on seed 11)
                                            // The trot sways sideways at the gait frequency: the RMS lateral error is mostly that.
-    f.at_most("RMS lateral error", 0.14); // worst 0.084 m/s
-    f.abs_at_most("lateral drift", 0.025); // worst 17 mm (−12 before the drawn start pose)
+    f.at_most("RMS lateral error", 0.14); // worst 0.086 m/s
+    f.abs_at_most("lateral drift", 0.025); // worst 16 mm
                                            // Torque continuity through stand-up → stance → locomotion → stance and every contact
                                            // switch: the stand-up's command is blended out, a foot's load ramps with the gait.
                                            // Ideal sensors: 9 N·m. Realistic: a thigh's torque jumps by up to 19 N·m once per gait
                                            // cycle at one contact switch, growing with the IMU's attitude offset (to be removed).
-    f.at_most("feed-forward torque step", 25.0); // worst 19.0 N·m
-    f.at_most("commanded torque step", 25.0); // worst 19.1 N·m
+    f.at_most("feed-forward torque step", 25.0); // worst 18.6 N·m
+    f.at_most("commanded torque step", 25.0); // worst 18.4 N·m
 }
 
 #[test]
@@ -170,8 +170,8 @@ fn turning_at_0_3_rad_s_is_tracked_over_10_seeds() {
     }
     f.print();
     f.at_least("upright", 1.0);
-    f.abs_at_most("yaw rate error", 2.0); // worst 0.89 %
-    f.at_most("RMS yaw rate error", 0.07); // worst 0.035 rad/s
+    f.abs_at_most("yaw rate error", 2.0); // worst 0.83 %
+    f.at_most("RMS yaw rate error", 0.07); // worst 0.030 rad/s
 }
 
 #[test]
@@ -209,9 +209,9 @@ fn trotting_in_place_is_stable_for_30_s_over_10_seeds() {
     f.at_least("evaluated", 28.0);
     f.at_least("upright", 1.0);
     f.at_most("gave up", 0.0);
-    f.abs_at_most("lateral drift", 0.06); // worst 32 mm in 29 s
-    f.abs_at_most("mean forward error", 0.003); // worst −1.1 mm/s
-    f.at_most("RMS forward error", 0.035); // worst 0.026 m/s (0.015 before the drawn start pose)
+    f.abs_at_most("lateral drift", 0.06); // worst 28 mm in 29 s
+    f.abs_at_most("mean forward error", 0.003); // worst −1.0 mm/s
+    f.at_most("RMS forward error", 0.035); // worst 0.019 m/s
 }
 
 #[test]
@@ -240,8 +240,8 @@ fn the_estimator_drifts_little_over_a_1_m_trot_over_10_seeds() {
     }
     f.print();
     f.at_least("upright", 1.0);
-    f.at_most("final position error", 0.03); // worst 13 mm
-    f.at_most("velocity RMS error", 0.04); // worst 0.027 m/s (0.019 before the drawn start pose)
+    f.at_most("final position error", 0.03); // worst 12 mm
+    f.at_most("velocity RMS error", 0.04); // worst 0.018 m/s
 }
 
 /// A sideways push of `impulse` N·s (over 0.1 s) at `at` s, toward the left of a robot that
@@ -319,11 +319,11 @@ fn after_a_6_n_s_push_standing_and_trotting_the_trunk_recovers_over_10_seeds() {
     f.at_most("stand: max height deviation", 0.01); // worst 3.6 mm
     f.at_most("stand: max tilt", 6.0); // worst 3.0°
     f.at_most("stand: recovered after", 0.6); // worst 0.27 s
-    f.at_most("trot: max height deviation", 0.07); // worst 35 mm
+    f.at_most("trot: max height deviation", 0.07); // worst 37 mm
     f.at_most("trot: max tilt", 20.0); // worst 9.9°
                                        // Elliptic friction cones (feet that stick instead of creeping): worst 2.1 s on seed 2,
                                        // 1.15 s on the others (0.57 s with MuJoCo's default pyramidal cones).
-    f.at_most("trot: recovered after", 3.0); // worst 2.1 s
+    f.at_most("trot: recovered after", 3.0); // worst 1.14 s (2.1 s before the footholds followed the weight)
 }
 
 /// Pushes of growing size, one every `every` s from `first_at` s, until the robot falls or
@@ -412,7 +412,7 @@ fn the_largest_sideways_push_survived_standing_and_trotting_is_found_over_10_see
     f.at_least("stand: largest recovered", 5.0); // least 6 N·s (most 7)
                                                  // Elliptic friction cones: least 4 N·s on seed 5 (4 to 16 over the seeds; 8 with the
                                                  // pyramidal default, whose feet crept sideways under the push).
-    f.at_least("trot: largest recovered", 3.0); // least 4 N·s
+    f.at_least("trot: largest recovered", 3.0); // least 6 N·s (4 before the footholds followed the weight)
 }
 
 #[test]
@@ -455,7 +455,7 @@ fn losing_10_percent_of_commands_trips_no_watchdog_over_10_seeds() {
     f.at_least("lost", 9.0);
     f.at_most("lost", 11.0);
     f.at_most("watchdog trips", 0.0);
-    f.at_most("RMS forward error", 0.045); // worst 0.030 m/s (no loss: 0.031)
+    f.at_most("RMS forward error", 0.045); // worst 0.026 m/s (no loss: 0.026)
 }
 
 #[test]
@@ -514,7 +514,7 @@ fn bursts_of_lost_commands_just_under_the_watchdog_time_trip_nothing_over_10_see
         "no burst of {MAX_BURST} in any seed"
     );
     f.at_most("watchdog trips", 0.0);
-    f.at_most("RMS forward error", 0.05); // worst 0.034 m/s (0.023 before the drawn start pose)
+    f.at_most("RMS forward error", 0.05); // worst 0.026 m/s
 }
 
 /// Runs `first` until `kill_after` answered states, leaves the robot without a controller for
@@ -722,5 +722,10 @@ fn a_stance_foot_far_from_its_hip_stops_the_trot_and_returns_to_stance_over_10_s
     // The trot starts at 3 s; the check must not fire before it (above) nor long after.
     f.at_least("check fired at", 3.0);
     f.at_most("check fired at", 4.0); // latest 3.25 s
-    f.at_most("back in stance after", 0.005); // worst 2.5 ms: the next tick
+                                      // The check fires as a foot lands off; then every leg steps once more, around its place
+                                      // in the stand pose (the legs that just landed too): one gait period, 0.5 s, on every
+                                      // seed. Before the stop placed its steps, stance followed on the next tick with the feet
+                                      // where they were.
+    f.at_least("back in stance after", 0.4975);
+    f.at_most("back in stance after", 0.5025); // 0.500 s on every seed
 }

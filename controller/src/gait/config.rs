@@ -49,6 +49,12 @@ pub struct GaitConfig {
     /// choice, not a number of the paper: the spread of touch-down times expected of a
     /// tracked swing). Allowed 0 ..= half the shorter of stance and swing.
     pub contact_ramp: f64,
+    /// Standing time the measured weight offset is averaged over ([`crate::load_centre`]), s;
+    /// the trot moves its footholds under the measured weight. 0 turns the measurement off
+    /// (footholds around the hips). Default 1 (the weight offset of a robot standing still
+    /// is constant; one second of 400 Hz readings averages the torque noise out, and a stance
+    /// of a few seconds converges). Allowed 0 ..= 60.
+    pub load_centre_time: f64,
 }
 
 impl Default for GaitConfig {
@@ -64,6 +70,7 @@ impl Default for GaitConfig {
             foothold_limit: [0.15, 0.08],
             foot_radius: 0.02,
             contact_ramp: 0.025,
+            load_centre_time: 1.0,
         }
     }
 }
@@ -143,6 +150,12 @@ impl GaitConfig {
                 half_shorter,
                 "0 ..= half the shorter of stance and swing",
             ),
+        )?;
+        check(
+            s,
+            "gait.load_centre_time",
+            self.load_centre_time,
+            &Range::closed(0.0, 60.0, "0 ..= 60"),
         )
     }
 }

@@ -56,8 +56,11 @@ const MAX_SUBSTEPS: f64 = 64.0;
 ///
 /// - a leg lifts off only when its phase crosses `b` while stepping, so a leg whose phase is
 ///   already inside its swing when stepping starts waits for its next lift-off;
-/// - after [`GaitScheduler::request_stop`] no leg lifts off; swings in progress run to their
-///   touch-down, and when none is left the scheduler stops with every leg in stance.
+/// - after [`GaitScheduler::request_stop`] every leg steps once more and no further: a swing in
+///   progress runs to its touch-down, a leg in stance lifts off at its next lift-off point, and
+///   when every leg has touched down since the request the scheduler stops with every leg in
+///   stance. That last step is each foot's placement for the stance that follows (the caller
+///   chooses where it lands). A stop before any leg has lifted off takes effect at once.
 ///
 /// Time steps longer than half the shorter of stance and swing are split internally, and one
 /// longer than a period counts as one period; [`GaitScheduler::events`] keeps the last event of
@@ -88,6 +91,10 @@ pub struct GaitScheduler {
     clock: f64,
     stepping: bool,
     stopping: bool,
+    /// Each leg has touched down since the stop request.
+    placed: [bool; 4],
+    /// A leg has lifted off since [`Self::start`].
+    lifted: bool,
     swinging: [bool; 4],
     /// Time since each leg's last touch-down, s; infinite if its stance did not begin with one.
     since_touch_down: [f64; 4],
@@ -107,6 +114,8 @@ impl GaitScheduler {
             clock: 0.0,
             stepping: false,
             stopping: false,
+            placed: [false; 4],
+            lifted: false,
             swinging: [false; 4],
             since_touch_down: [f64::INFINITY; 4],
             events: [None; 4],
@@ -120,17 +129,25 @@ impl GaitScheduler {
         if !self.stepping {
             self.clock = 0.0;
             self.stepping = true;
+            self.lifted = false;
         }
         self.stopping = false;
     }
 
-    /// No further lift-offs: swings in progress finish, then the scheduler stops with every
-    /// leg in stance (at once if no leg is swinging).
+    /// Every leg steps once more (a swing in progress is that step), then the scheduler stops
+    /// with every leg in stance; at once if no leg has lifted off since [`Self::start`]. A
+    /// second request changes nothing.
     pub fn request_stop(&mut self) {
-        if self.stepping {
+        if self.stepping && !self.stopping {
             self.stopping = true;
+            self.placed = [!self.lifted; 4];
             self.stop_if_settled();
         }
+    }
+
+    /// Whether a stop is pending: the legs are taking their last steps.
+    pub fn is_stopping(&self) -> bool {
+        self.stopping
     }
 
     /// True from [`Self::start`] until stopped (every leg in stance after a stop request).
@@ -177,11 +194,13 @@ impl GaitScheduler {
                     self.swinging[leg] = false;
                     self.since_touch_down[leg] = s * self.period;
                     self.events[leg] = Some(Event::TouchDown);
+                    self.placed[leg] = true;
                 }
-            } else if self.stepping && !self.stopping {
+            } else if self.stepping && !(self.stopping && self.placed[leg]) {
                 let s_old = wrap(old_clock - self.offsets[leg]);
                 if s_old <= b && s > b {
                     self.swinging[leg] = true;
+                    self.lifted = true;
                     self.events[leg] = Some(Event::LiftOff);
                 }
             }
@@ -192,7 +211,7 @@ impl GaitScheduler {
     }
 
     fn stop_if_settled(&mut self) {
-        if !self.swinging.contains(&true) {
+        if !self.swinging.contains(&true) && !self.placed.contains(&false) {
             self.stepping = false;
             self.stopping = false;
         }
@@ -205,7 +224,7 @@ impl GaitScheduler {
 
     /// Time until `leg` lifts off, s; `None` while in swing or while no lift-off is coming.
     fn time_to_lift_off(&self, leg: usize) -> Option<f64> {
-        (self.stepping && !self.stopping && !self.swinging[leg])
+        (self.stepping && !(self.stopping && self.placed[leg]) && !self.swinging[leg])
             .then(|| wrap(self.lift_off - self.leg_phase(leg)) * self.period)
     }
 
@@ -427,7 +446,7 @@ mod tests {
     }
 
     #[test]
-    fn stop_finishes_the_swings_in_progress_then_holds_every_leg_in_stance() {
+    fn stop_lets_every_leg_step_once_more_then_holds_every_leg_in_stance() {
         let mut g = trot();
         // 100 ms in: FL and RR lifted off at 25 ms and are a third through their swing.
         for _ in 0..40 {
@@ -435,37 +454,39 @@ mod tests {
         }
         assert_eq!(g.stance(), [true, false, false, true]);
         g.request_stop();
-        assert!(g.is_stepping(), "a swing is in progress");
-        let mut left = g.swing_time_left(1);
-        let mut ticks = 0;
+        assert!(g.is_stepping() && g.is_stopping());
+        let mut lift_offs = [0; 4];
+        let mut touch_downs = [0; 4];
+        let mut ticks = 40;
+        let mut fl_left = g.swing_time_left(1);
         while g.is_stepping() {
             g.step(DT);
             ticks += 1;
-            assert!(ticks < CYCLE, "never stopped");
-            for leg in [0, 3] {
-                assert!(
-                    g.stance()[leg],
-                    "leg {leg} lifted off after the stop request"
-                );
-                assert_eq!(g.events()[leg], None);
+            assert!(ticks < 40 + CYCLE, "never stopped");
+            for leg in 0..4 {
+                match g.events()[leg] {
+                    Some(Event::LiftOff) => lift_offs[leg] += 1,
+                    Some(Event::TouchDown) => touch_downs[leg] += 1,
+                    None => {}
+                }
             }
             if !g.stance()[1] {
+                // The swing in progress is not cut short.
                 let now = g.swing_time_left(1);
                 assert!(
-                    (left - now - DT).abs() < 1e-9,
-                    "the swing was not cut short"
+                    (fl_left - now - DT).abs() < 1e-9,
+                    "FL's swing was cut short"
                 );
-                left = now;
+                fl_left = now;
             }
         }
-        // Touched down when the swing was due to end, not earlier.
-        assert!(
-            left <= DT + 1e-9,
-            "stopped {left} s before the touch-down was due"
-        );
-        assert_eq!(g.events()[1], Some(Event::TouchDown));
-        assert_eq!(g.events()[2], Some(Event::TouchDown));
+        // FL and RR finished their swing; FR and RL took theirs at the scheduled time (they
+        // lift off at 0.55 cycles, 110 ticks, and touch down 90 ticks later).
+        assert_eq!(lift_offs, [1, 0, 0, 1]);
+        assert_eq!(touch_downs, [1; 4]);
+        assert_eq!(ticks, 200, "stopped when FR and RL touched down");
         assert_eq!(g.stance(), [true; 4]);
+        assert!(!g.is_stopping());
         let mut last_plan = [0.0; 4];
         for _ in 0..2 * CYCLE {
             g.step(DT);
@@ -490,7 +511,7 @@ mod tests {
     }
 
     #[test]
-    fn a_stop_with_every_foot_down_takes_effect_at_once_and_start_cancels_a_pending_stop() {
+    fn a_stop_before_any_lift_off_takes_effect_at_once_and_start_cancels_a_pending_stop() {
         let mut g = trot();
         g.step(DT); // in the four-foot stance before the first lift-off
         g.request_stop();

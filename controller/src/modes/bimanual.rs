@@ -99,10 +99,10 @@ pub struct BimanualConfig {
     /// horizontally) for a bimanual request to be accepted, m. Default 0.03. The kneel is
     /// planned in the sagittal plane and checked for support front to back only, and it has
     /// been tried from little else than the stand pose: from stand-up's stance (a few
-    /// centimetres off it with the realistic profile's start) on 20 of 20 seeds; a trot leaves
-    /// the feet under the hips (a third of the stand pose's width), and kneeling from there
-    /// rolled the robot over; a single-gripper exit left one run just under 3 cm off (it went
-    /// through) and one at 3.06 cm (let through in a trial, it fell).
+    /// centimetres off it with the realistic profile's start) on 20 of 20 seeds; feet left
+    /// under the hips (a third of the stand pose's width, where a trot used to stop before its
+    /// last steps were placed) rolled the robot over; a single-gripper exit left one run just
+    /// under 3 cm off (it went through) and one at 3.06 cm (let through in a trial, it fell).
     pub stance_tolerance: f64,
     /// How far behind the rear feet the centre of mass is moved while the front feet still
     /// stand (K2), m: as far as the front legs reach with a margin (they stretch forward as
@@ -279,7 +279,7 @@ impl PlanError {
     pub fn describe(self) -> &'static str {
         match self {
             PlanError::Stance => {
-                "bimanual request refused: the feet are not at the stand pose (bimanual.stance_tolerance; a trot leaves them under the hips)"
+                "bimanual request refused: the feet are not at the stand pose (bimanual.stance_tolerance)"
             }
             PlanError::JointLimits => {
                 "bimanual request refused: the planned kneel leaves the rear legs' joint limits (manipulation.joint_margin)"
@@ -314,6 +314,17 @@ pub struct Plan {
     pub arms: [f64; 6],
 }
 
+/// Whether every foot stands within `bimanual.stance_tolerance` of its place in the stand pose
+/// (trunk frame, horizontally): where the kneel may start from.
+pub fn feet_at_stand_pose(ctx: &TickContext<'_>) -> bool {
+    (0..4).all(|k| {
+        (ctx.legs.foot_position[k] - ctx.posture.nominal_feet[k])
+            .xy()
+            .norm()
+            <= ctx.cfg.bimanual.stance_tolerance
+    })
+}
+
 /// Samples per segment when the plan's support is checked.
 const SAMPLES: usize = 16;
 
@@ -323,13 +334,7 @@ impl Plan {
     pub fn new(ctx: &mut TickContext<'_>, yaw: f64) -> Result<Plan, PlanError> {
         let b = &ctx.cfg.bimanual;
         let m = &ctx.cfg.manipulation;
-        let off_pose = (0..4).any(|k| {
-            (ctx.legs.foot_position[k] - ctx.posture.nominal_feet[k])
-                .xy()
-                .norm()
-                > b.stance_tolerance
-        });
-        if off_pose {
+        if !feet_at_stand_pose(ctx) {
             return Err(PlanError::Stance);
         }
         let feet = feet_world(ctx);

@@ -1,8 +1,10 @@
 //! LOCOMOTION: trotting with the grippers stowed. The operator's velocity, shaped by
 //! [`CommandShaper`], moves the desired torso; the gait ([`GaitScheduler`]) decides which feet
-//! swing, each along a swing reference to its Raibert foothold. A stance request lets the
-//! swings in progress finish, then stance follows. A foot's normal force ramps in after
-//! touch-down and out before lift-off with the gait's contact expectation.
+//! swing, each along a swing reference to its Raibert foothold, laid out around the hips and
+//! moved under the weight's measured offset ([`crate::load_centre`]). A stance request lets
+//! every leg step once more, around its place in the stand pose, then stance follows. A foot's
+//! normal force ramps in after touch-down and out before lift-off with the gait's contact
+//! expectation.
 
 #![allow(non_snake_case)] // R as in the equations
 
@@ -116,7 +118,7 @@ impl Locomotion {
         self.stopping && !self.gait.is_stepping()
     }
 
-    /// Asks the gait to stop (the swings in progress finish).
+    /// Asks the gait to stop (every leg steps once more, around its place in the stand pose).
     pub fn request_stop(&mut self) {
         self.stop();
     }
@@ -159,7 +161,8 @@ impl Locomotion {
         );
         let stance = self.gait.stance();
         // Safety: a stance foot far from where it stands in the stand pose means the legs are
-        // losing the robot (a slip, a stumble): stop stepping, back to stance.
+        // losing the robot (a slip, a stumble): stop (every leg steps once more, around its
+        // stand-pose place), back to stance.
         let max_offset = cfg.fsm.max_foot_offset;
         let feet_ok = (0..4).all(|k| {
             !stance[k]
@@ -173,13 +176,26 @@ impl Locomotion {
             self.stop();
             note = Some("stance foot beyond fsm.max_foot_offset from its stand position: stopping");
         }
+        let shift = if cfg.gait.load_centre_time > 0.0 {
+            ctx.posture.load.foothold_shift()
+        } else {
+            Vector3::zeros()
+        };
         let mut swings = [None; 4];
         for (k, event) in events.iter().enumerate() {
             if matches!(event, Some(Event::LiftOff)) {
                 self.lift_off[k] = est.position + R * legs.foot_position[k];
             }
             if let LegPhase::Swing { progress } = self.gait.phase(k) {
-                let hip = est.position + R * legs.hips()[k];
+                // Around the hip, moved under the measured weight (crate::load_centre); the
+                // last step of a stop lands around the foot's place in the stand pose, so the
+                // stance that follows stands on its usual support.
+                let reference = if self.gait.is_stopping() {
+                    ctx.posture.nominal_feet[k]
+                } else {
+                    legs.hips()[k]
+                };
+                let hip = est.position + R * (reference + shift);
                 let end = raibert_foothold(
                     &cfg.gait,
                     hip,

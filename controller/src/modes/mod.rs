@@ -105,6 +105,9 @@ pub struct Posture {
     /// Foot centres in the stand pose, trunk frame.
     pub nominal_feet: [Vector3<f64>; 4],
     pub statics: StaticStance,
+    /// The weight's measured offset from the model's centre of mass, measured while the robot
+    /// stands still in stance; the trot's footholds follow it.
+    pub load: crate::load_centre::LoadCentre,
 }
 
 /// How the tick's joint command is made.

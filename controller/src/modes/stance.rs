@@ -23,6 +23,14 @@ use locoman_types::joints::Side;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct HandOver;
 
+/// Time after the hand-over before the weight is measured, s: the legs' and the trunk's
+/// motion from the previous mode dies out.
+pub const SETTLE_TIME: f64 = 0.5;
+/// Trunk speeds below which the robot stands still for the weight's measurement: m/s of the
+/// estimate, rad/s of the gyro (above its bias, ±0.0087 rad/s, and noise).
+pub const STILL_SPEED: f64 = 0.03;
+pub const STILL_RATE: f64 = 0.1;
+
 /// Stance on four feet.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Stance {
@@ -50,6 +58,29 @@ impl Stance {
         wbic: true,
         arms_on_entry: false,
     };
+
+    /// One sample of the weight's offset ([`crate::load_centre`]) while the robot stands
+    /// still: [`SETTLE_TIME`] after the hand-over, the torso target at rest, the trunk
+    /// slower than [`STILL_SPEED`] and turning slower than [`STILL_RATE`].
+    fn measure_load(&self, ctx: &mut TickContext<'_>) {
+        let time = ctx.cfg.gait.load_centre_time;
+        let still = time > 0.0
+            && ctx.estimate_ready
+            && self.phases.elapsed() >= self.phases.total() + SETTLE_TIME
+            && self.v_des.norm() == 0.0
+            && self.rpy_rate.norm() == 0.0
+            && ctx.estimate.velocity.norm() < STILL_SPEED
+            && Vector3::from(ctx.state.imu_gyro).norm() < STILL_RATE;
+        if still {
+            let s = ctx.state;
+            // A rejected sample (a leg stretched straight, readings that are not of a robot
+            // standing on level ground) is simply not averaged.
+            let _ = ctx
+                .posture
+                .load
+                .update(&s.imu_quat, &s.q, &s.tau_est, ctx.dt, time);
+        }
+    }
 
     /// Stance from where the estimate and the legs put the robot now.
     pub fn enter(ctx: &TickContext<'_>, from_stand_up: bool) -> Stance {
@@ -101,7 +132,10 @@ impl ModeHooks for Stance {
                     return Request::Refuse("manipulation request refused: no base estimate");
                 }
                 if req == ModeId::BimanualManipulation {
-                    // Its plan checks the support itself, on its first tick.
+                    if !super::bimanual::feet_at_stand_pose(ctx) {
+                        return Request::Refuse(super::bimanual::PlanError::Stance.describe());
+                    }
+                    // Its plan checks the rest itself, on its first tick.
                     return Request::Enter(
                         Mode::Bimanual(Bimanual::enter(ctx, self.rpy_des.z)),
                         true,
@@ -171,6 +205,7 @@ impl ModeHooks for Stance {
             max_w,
             dt,
         );
+        self.measure_load(ctx);
         let rot = Rotation3::from_euler_angles(self.rpy_des.x, self.rpy_des.y, self.rpy_des.z);
         tasks
             .torso_position(self.p_des, self.v_des)
