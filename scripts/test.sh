@@ -39,4 +39,9 @@ if [ "${#extra[@]}" -eq 0 ]; then
   CARGO_NET_OFFLINE=true scripts/netns.sh cargo test --workspace --benches --quiet
 fi
 
+# Tests that need what this machine may lack say so: their SKIPPED lines, shown here (a
+# passing test's output is otherwise captured).
+step "tests that depend on the machine"
+CARGO_NET_OFFLINE=true scripts/netns.sh cargo test -p locoman-mit-can --test socketcan --quiet -- --nocapture 2>&1 | grep -E "SKIPPED|test result" || true
+
 step "all tests passed in $(( $(date +%s) - start )) s"
