@@ -40,9 +40,17 @@ use locoman_types::joints::Leg;
 use nalgebra::{Matrix3, Matrix6xX, UnitQuaternion, Vector2, Vector3};
 
 /// Largest offset believed, m: farther than this from the model's centre of mass the readings
-/// are not of a robot standing still on level ground (or the model is not of this robot), and
-/// the sample is dropped.
-pub const MAX_OFFSET: f64 = 0.05;
+/// are not of a robot standing still on level ground (or the model is not of this robot, or it
+/// carries more than it was built for), and the sample is dropped. 2 cm: the realistic
+/// profile's trunk offsets of up to 1 cm per axis measure 4–6 mm; a 0.5 kg load held 30 cm
+/// ahead of the trunk would be 1 cm. At the footholds it is × [`LoadCentre::support_ratio`].
+pub const MAX_OFFSET: f64 = 0.02;
+
+/// Least share of the weight each foot must carry, fraction: a foot with less is not standing
+/// (lifted, slipping or on an edge), and a centre of pressure without it is not the robot's
+/// weight on four feet. 0.1: in the stand pose each foot carries about a quarter, and an offset
+/// of [`MAX_OFFSET`] moves that by about 3 % of the weight.
+pub const MIN_FOOT_SHARE: f64 = 0.1;
 
 /// The measured offset of the robot's weight from the model's centre of mass (allocation-free
 /// after [`LoadCentre::new`]).
@@ -68,6 +76,8 @@ pub enum Rejected {
     SingularLeg,
     /// The feet carry less than half or more than one and a half times the robot's weight.
     Weight,
+    /// A foot carries less than [`MIN_FOOT_SHARE`] of the weight.
+    FootUnloaded,
     /// The centre of pressure is more than [`MAX_OFFSET`] from the model's centre of mass.
     Offset,
 }
@@ -144,6 +154,7 @@ impl LoadCentre {
         gravity_forces(&self.model, &mut self.data, &self.q);
         let (m, com) = center_of_mass(&self.model, &self.data);
         let mut weight = 0.0;
+        let mut least: f64 = f64::INFINITY;
         let mut moment = Vector2::zeros();
         for (k, &foot) in self.feet.iter().enumerate() {
             frame_jacobian(&self.model, &self.data, foot, &mut self.J);
@@ -154,11 +165,15 @@ impl LoadCentre {
             let p = self.data.p_WB[self.model.frames[foot.0].body]
                 + self.data.R_WB[self.model.frames[foot.0].body] * self.model.frames[foot.0].p_BF;
             weight += f.z;
+            least = least.min(f.z);
             moment += f.z * p.xy();
         }
         let g = self.model.gravity.norm();
         if !(0.5 * m * g..=1.5 * m * g).contains(&weight) {
             return Err(Rejected::Weight);
+        }
+        if least < MIN_FOOT_SHARE * weight {
+            return Err(Rejected::FootUnloaded);
         }
         let d_world = Vector3::new(moment.x / weight - com.x, moment.y / weight - com.y, 0.0);
         // Into the trunk frame (world-aligned here: the base sits at the origin with the IMU's
@@ -226,6 +241,23 @@ mod tests {
         d_world: Vector2<f64>,
         squeeze: f64,
     ) -> ([f64; 4], [f64; 18]) {
+        torques_with(R, joints, Forces::CentredAt(d_world), squeeze)
+    }
+
+    /// How the feet's vertical forces are chosen.
+    enum Forces {
+        /// Centred at the model's centre of mass plus this offset (world), summing to the weight.
+        CentredAt(Vector2<f64>),
+        /// These, N, FR FL RR RL.
+        Given([f64; 4]),
+    }
+
+    fn torques_with(
+        R: &UnitQuaternion<f64>,
+        joints: &[f64; 18],
+        forces: Forces,
+        squeeze: f64,
+    ) -> ([f64; 4], [f64; 18]) {
         let desc = Description::locoman();
         let model = Model::new(&desc);
         let mut data = Data::new(&model);
@@ -246,9 +278,14 @@ mod tests {
             let e = pi.xy() - mean;
             A += e * e.transpose();
         }
-        let target = c.xy() + d_world - mean;
-        let ab = A.try_inverse().unwrap() * (w * target);
-        let fz = p.map(|pi| w / 4.0 + ab.dot(&(pi.xy() - mean)));
+        let fz = match forces {
+            Forces::CentredAt(d_world) => {
+                let target = c.xy() + d_world - mean;
+                let ab = A.try_inverse().unwrap() * (w * target);
+                p.map(|pi| w / 4.0 + ab.dot(&(pi.xy() - mean)))
+            }
+            Forces::Given(f) => f,
+        };
         let mut tau: [f64; 18] = std::array::from_fn(|j| data.gravity[6 + j]);
         let mut J = Matrix6xX::zeros(model.nv);
         for (k, &foot) in feet.iter().enumerate() {
@@ -271,7 +308,7 @@ mod tests {
         let joints = stand();
         for (roll, pitch, yaw) in [(0.0, 0.0, 0.0), (0.03, -0.05, 2.2), (-0.02, 0.04, -1.0)] {
             let R = UnitQuaternion::from_euler_angles(roll, pitch, yaw);
-            for d in [Vector2::new(0.01, -0.004), Vector2::new(-0.02, 0.015)] {
+            for d in [Vector2::new(0.01, -0.004), Vector2::new(-0.012, 0.0095)] {
                 let (fz, tau) = torques(&R, &joints, d, 15.0);
                 assert!(fz.iter().all(|&f| f > 10.0), "{fz:?}");
                 let mut lc = LoadCentre::new(&Description::locoman()).unwrap();
@@ -304,11 +341,34 @@ mod tests {
             lc.update(&quat(&R), &joints, &hanging, 0.0025, 1.0),
             Err(Rejected::Weight)
         );
-        let (_, far) = torques(&R, &joints, Vector2::new(0.06, 0.0), 0.0);
+        let (_, far) = torques(&R, &joints, Vector2::new(0.021, 0.0), 0.0);
         assert_eq!(
             lc.update(&quat(&R), &joints, &far, 0.0025, 1.0),
             Err(Rejected::Offset)
         );
+        // The weight mostly on the FL-RR diagonal, FR and RL carrying `light` each: the centre
+        // of pressure stays between the feet. Under a tenth of the weight the sample is
+        // dropped; just over it, it counts.
+        let w = Model::new(&Description::locoman()).total_mass() * 9.81;
+        let lifted = |light: f64| {
+            let heavy = (w - 2.0 * light) / 2.0;
+            torques_with(
+                &R,
+                &joints,
+                Forces::Given([light, heavy, heavy, light]),
+                0.0,
+            )
+            .1
+        };
+        assert_eq!(
+            lc.update(&quat(&R), &joints, &lifted(0.099 * w), 0.0025, 1.0),
+            Err(Rejected::FootUnloaded)
+        );
+        let mut other = LoadCentre::new(&Description::locoman()).unwrap();
+        let d = other
+            .update(&quat(&R), &joints, &lifted(0.101 * w), 0.0025, 1.0)
+            .unwrap();
+        assert!(d.norm() < MAX_OFFSET, "{d:?}");
         let mut straight = joints;
         straight[1] = 0.0;
         straight[2] = 0.0;
