@@ -11,8 +11,9 @@
 //!
 //! [`LoadCentre`] measures the offset while the robot stands on four feet and nothing moves.
 //! Each foot's force follows from the leg's measured joint torques (`robot_state_t.tau_est`):
-//! the legs are static, so `τ = g_j(q) − J_footᵀ f` for the leg's three joints, and
-//! `f = J_footᵀ⁻¹ (g_j − τ)` (world-aligned, from the IMU's attitude). On flat ground the
+//! the legs are static, so `τ = g_j(q) − J_footᵀ f` for the leg's three joints (the stand-up's
+//! [`StaticStance::torques`]), and `f = J_footᵀ⁻¹ (g_j − τ)` (world-aligned, from the IMU's
+//! attitude; [`StaticStance::foot_forces`]). On flat ground the
 //! centre of pressure of static forces lies under the true centre of mass, so
 //!
 //! ```text
@@ -35,9 +36,10 @@
 #![allow(non_snake_case)] // J as in the equations
 
 use locoman_description::Description;
-use locoman_model::{center_of_mass, frame_jacobian, gravity_forces, Data, FrameId, Model};
 use locoman_types::joints::Leg;
-use nalgebra::{Matrix3, Matrix6xX, UnitQuaternion, Vector2, Vector3};
+use nalgebra::{UnitQuaternion, Vector2, Vector3};
+
+use crate::modes::StaticStance;
 
 /// Largest offset believed, m: farther than this from the model's centre of mass the readings
 /// are not of a robot standing still on level ground (or the model is not of this robot, or it
@@ -54,13 +56,10 @@ pub const MIN_FOOT_SHARE: f64 = 0.1;
 
 /// The measured offset of the robot's weight from the model's centre of mass (allocation-free
 /// after [`LoadCentre::new`]).
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct LoadCentre {
-    model: Model,
-    data: Data,
-    feet: [FrameId; 4],
-    J: Matrix6xX<f64>,
-    q: Vec<f64>,
+    /// The model's statics, run backwards (`StaticStance::foot_forces`).
+    statics: StaticStance,
     /// `m / (m − m_stance)` of [`LoadCentre::foothold_shift`].
     support_ratio: f64,
     /// The averaged offset `d`, trunk frame, m.
@@ -85,42 +84,42 @@ pub enum Rejected {
 impl LoadCentre {
     /// The estimator of a robot description, with no offset measured yet.
     pub fn new(desc: &Description) -> Result<LoadCentre, locoman_model::ModelError> {
-        let model = Model::new(desc);
-        let feet = [
-            model.frame(Leg::FrontRight.foot_frame())?,
-            model.frame(Leg::FrontLeft.foot_frame())?,
-            model.frame(Leg::RearRight.foot_frame())?,
-            model.frame(Leg::RearLeft.foot_frame())?,
-        ];
+        let statics = StaticStance::new(desc)?;
+        let model = statics.model();
         // Each body's mass goes to the leg it hangs from: the child of the trunk its chain
-        // starts at.
+        // starts at, the hip of the foot with that ancestor.
+        let top = |mut i: usize| {
+            while model.parent[i] != 0 {
+                i = model.parent[i];
+            }
+            i
+        };
+        let hips = [
+            Leg::FrontRight,
+            Leg::FrontLeft,
+            Leg::RearRight,
+            Leg::RearLeft,
+        ]
+        .map(|l| {
+            model
+                .frame(l.foot_frame())
+                .map(|f| top(model.frames[f.0].body))
+        });
         let mut leg_mass = [0.0; 4];
-        for (k, &foot) in feet.iter().enumerate() {
-            let mut hip = model.frames[foot.0].body;
-            while model.parent[hip] != 0 {
-                hip = model.parent[hip];
-            }
-            for i in 1..model.nbodies {
-                let mut top = i;
-                while model.parent[top] != 0 {
-                    top = model.parent[top];
-                }
-                if top == hip {
-                    leg_mass[k] += model.mass[i];
-                }
-            }
+        for (k, hip) in hips.into_iter().enumerate() {
+            let hip = hip?;
+            leg_mass[k] = (1..model.nbodies)
+                .filter(|&i| top(i) == hip)
+                .map(|i| model.mass[i])
+                .sum();
         }
         let m = model.total_mass();
         let stance = 0.5 * (leg_mass[0] + leg_mass[1]) + 0.5 * (leg_mass[2] + leg_mass[3]);
         Ok(LoadCentre {
-            data: Data::new(&model),
-            J: Matrix6xX::zeros(model.nv),
-            q: model.neutral(),
-            feet,
             support_ratio: m / (m - stance),
+            statics,
             offset: Vector2::zeros(),
             averaged: 0.0,
-            model,
         })
     }
 
@@ -149,32 +148,25 @@ impl LoadCentre {
         joints: &[f64; 18],
         tau: &[f64; 18],
     ) -> Result<Vector2<f64>, Rejected> {
-        self.q[3..7].copy_from_slice(imu_quat);
-        self.q[7..].copy_from_slice(joints);
-        gravity_forces(&self.model, &mut self.data, &self.q);
-        let (m, com) = center_of_mass(&self.model, &self.data);
-        let mut weight = 0.0;
-        let mut least: f64 = f64::INFINITY;
-        let mut moment = Vector2::zeros();
-        for (k, &foot) in self.feet.iter().enumerate() {
-            frame_jacobian(&self.model, &self.data, foot, &mut self.J);
-            let cols = 6 + 3 * k;
-            let Jt: Matrix3<f64> = self.J.fixed_view::<3, 3>(0, cols).transpose();
-            let rhs = Vector3::from_fn(|r, _| self.data.gravity[cols + r] - tau[3 * k + r]);
-            let f = Jt.lu().solve(&rhs).ok_or(Rejected::SingularLeg)?;
-            let p = self.data.p_WB[self.model.frames[foot.0].body]
-                + self.data.R_WB[self.model.frames[foot.0].body] * self.model.frames[foot.0].p_BF;
-            weight += f.z;
-            least = least.min(f.z);
-            moment += f.z * p.xy();
-        }
-        let g = self.model.gravity.norm();
+        let mut forces = [Vector3::zeros(); 4];
+        let mut feet = [Vector3::zeros(); 4];
+        let (m, com) = self
+            .statics
+            .foot_forces(imu_quat, joints, tau, &mut forces, &mut feet)
+            .ok_or(Rejected::SingularLeg)?;
+        let weight: f64 = forces.iter().map(|f| f.z).sum();
+        let least = forces.iter().map(|f| f.z).fold(f64::INFINITY, f64::min);
+        let g = self.statics.model().gravity.norm();
         if !(0.5 * m * g..=1.5 * m * g).contains(&weight) {
             return Err(Rejected::Weight);
         }
         if least < MIN_FOOT_SHARE * weight {
             return Err(Rejected::FootUnloaded);
         }
+        let moment = forces
+            .iter()
+            .zip(&feet)
+            .fold(Vector2::zeros(), |s, (f, p)| s + f.z * p.xy());
         let d_world = Vector3::new(moment.x / weight - com.x, moment.y / weight - com.y, 0.0);
         // Into the trunk frame (world-aligned here: the base sits at the origin with the IMU's
         // attitude), its horizontal part.
@@ -218,8 +210,10 @@ impl LoadCentre {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use locoman_model::{forward_kinematics, frame_pose};
-    use nalgebra::{Matrix2, Vector2};
+    use locoman_model::{
+        center_of_mass, forward_kinematics, frame_jacobian, frame_pose, gravity_forces, Data, Model,
+    };
+    use nalgebra::{Matrix2, Matrix6xX};
 
     /// The stand pose's joints, the arms stowed.
     fn stand() -> [f64; 18] {

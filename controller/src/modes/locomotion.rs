@@ -176,11 +176,8 @@ impl Locomotion {
             self.stop();
             note = Some("stance foot beyond fsm.max_foot_offset from its stand position: stopping");
         }
-        let shift = if cfg.gait.load_centre_time > 0.0 {
-            ctx.posture.load.foothold_shift()
-        } else {
-            Vector3::zeros()
-        };
+        // Zero until stance has measured the weight (never with `gait.load_centre_time` 0).
+        let shift = ctx.posture.load.foothold_shift();
         let mut swings = [None; 4];
         for (k, event) in events.iter().enumerate() {
             if matches!(event, Some(Event::LiftOff)) {

@@ -290,4 +290,36 @@ impl StaticStance {
         }
         tau
     }
+
+    /// The inverse of [`Self::torques`] for a robot standing still: the force each foot
+    /// pushes with (world-aligned, the base at the origin with the IMU's attitude), from the
+    /// legs' measured torques, `f = J_footᵀ⁻¹ (g_j − τ)` over each leg's three joints, into
+    /// `forces`, with the feet's positions into `feet`. Returns the model's mass and centre of
+    /// mass in the same frame, or `None` when a leg's Jacobian is singular (a straight knee).
+    pub fn foot_forces(
+        &mut self,
+        imu_quat: &[f64; 4],
+        joints: &[f64; 18],
+        tau: &[f64; 18],
+        forces: &mut [Vector3<f64>; 4],
+        feet: &mut [Vector3<f64>; 4],
+    ) -> Option<(f64, Vector3<f64>)> {
+        self.q[3..7].copy_from_slice(imu_quat);
+        self.q[7..].copy_from_slice(joints);
+        locoman_model::gravity_forces(&self.model, &mut self.data, &self.q);
+        for (k, &foot) in self.feet.iter().enumerate() {
+            locoman_model::frame_jacobian(&self.model, &self.data, foot, &mut self.J);
+            let cols = 6 + 3 * k;
+            let Jt: nalgebra::Matrix3<f64> = self.J.fixed_view::<3, 3>(0, cols).transpose();
+            let rhs = Vector3::from_fn(|r, _| self.data.gravity[cols + r] - tau[3 * k + r]);
+            forces[k] = Jt.lu().solve(&rhs)?;
+            feet[k] = locoman_model::frame_pose(&self.model, &self.data, foot).1;
+        }
+        Some(locoman_model::center_of_mass(&self.model, &self.data))
+    }
+
+    /// The model both work with.
+    pub fn model(&self) -> &locoman_model::Model {
+        &self.model
+    }
 }
