@@ -12,6 +12,7 @@ use std::time::{Duration, Instant};
 
 use locoman_operator::scenario::Scenario;
 use locoman_types::channels;
+use locoman_types::devices::Device;
 use locoman_types::locoman::{estop_t, robot_state_t, user_command_t};
 use locoman_types::modes::FsmId;
 
@@ -43,6 +44,9 @@ pub struct LoopStats {
     pub answer_ns: Vec<u32>,
     /// The FSM state each of those ticks ended in (`controller_status_t.FSM_*`).
     pub fsm: Vec<i8>,
+    /// Every change of a device's status, reason or unit in the states (robot time, µs, and
+    /// the device), the first 256; each is also logged (a warning unless it is back to ok).
+    pub device_changes: Vec<(i64, Device)>,
 }
 
 /// Runs until `stop` is set or `max_states` states are answered.
@@ -63,11 +67,18 @@ pub fn run(
         command_ns: Vec::with_capacity(100_000),
         answer_ns: Vec::with_capacity(100_000),
         fsm: Vec::with_capacity(100_000),
+        device_changes: Vec::with_capacity(256),
         ..LoopStats::default()
     };
     let mut last_report = Instant::now();
     let mut last_error = String::with_capacity(256);
     let (mut last_fsm, mut last_second) = (-1i8, -1i64);
+    // (status, reason, unit) of each device slot in the last state.
+    let mut devices = [(
+        robot_state_t::DEVICE_STATUS_OK,
+        robot_state_t::DEVICE_FAULT_NONE,
+        -1i16,
+    ); robot_state_t::NUM_DEVICES as usize];
     let mut arm = estop_t {
         action: estop_t::ACTION_ARM,
         source: "locoman-controller".into(),
@@ -91,6 +102,7 @@ pub fn run(
                     controller.handle_user(&user);
                 }
             }
+            report_device_changes(&state, &mut devices, &mut stats, opts.progress);
             controller.tick(&state);
             let elapsed = t.elapsed();
             controller.set_tick_time(elapsed);
@@ -170,4 +182,36 @@ pub fn run(
         }
     }
     Ok(stats)
+}
+
+/// Logs (and records in `stats`) each device slot whose status, reason or unit differs from
+/// `last`: the robot side reports its drivers' health in every state, so that the operator sees
+/// a lossy link or a silent servo where they watch the controller.
+fn report_device_changes(
+    state: &robot_state_t,
+    last: &mut [(i8, i8, i16); robot_state_t::NUM_DEVICES as usize],
+    stats: &mut LoopStats,
+    progress: bool,
+) {
+    for (slot, seen) in last.iter_mut().enumerate() {
+        let d = Device::of(state, slot);
+        if (d.status, d.fault, d.unit) == *seen {
+            continue;
+        }
+        *seen = (d.status, d.fault, d.unit);
+        if d.is_unhealthy() {
+            tracing::warn!(seq = state.seq, counters = %d.error_counts(), "device {d}");
+        } else {
+            tracing::info!(seq = state.seq, "device {d}");
+        }
+        if progress {
+            println!(
+                "[robot time {:6.2} s] device {d}",
+                state.utime as f64 * 1e-6
+            );
+        }
+        if stats.device_changes.len() < stats.device_changes.capacity() {
+            stats.device_changes.push((state.utime, d));
+        }
+    }
 }

@@ -19,6 +19,7 @@ pub use lcm_codec::{DecodeError, EncodeError, Message};
 
 include!(concat!(env!("OUT_DIR"), "/mod.rs"));
 
+pub mod devices;
 pub mod modes;
 
 /// LCM channel names, one per role (DESIGN.md §3). Each carries exactly one type.

@@ -6,7 +6,7 @@
 //! (hardware: nothing, the clock paces; simulation: advance physics by one servo period).
 //! On shutdown, e-stop or a backend fault it calls `safe_stop`.
 
-use locoman_types::locoman::sim_truth_t;
+use locoman_types::locoman::{robot_state_t, sim_truth_t};
 
 use crate::NUM_JOINTS;
 
@@ -31,8 +31,65 @@ pub struct Sensors {
     pub imu_acc: [f64; 3],
     /// Foot contact normal forces, N, FR FL RR RL.
     pub foot_force: [f64; 4],
-    /// Backend-specific fault bits (`robot_state_t::FAULT_MOTOR`, `FAULT_IMU`), 0 when healthy.
+    /// Backend-specific fault bits (`robot_state_t::FAULT_MOTOR`, `FAULT_IMU`,
+    /// `FAULT_DEVICE`), 0 when healthy.
     pub faults: i32,
+    /// What each device slot (`robot_state_t::DEVICE_LEGS`, `DEVICE_ARMS`, `DEVICE_IMU`)
+    /// reports; all [`DeviceReport::NONE`] for a backend without devices.
+    pub devices: [DeviceReport; NUM_DEVICES],
+    /// Motor or servo temperatures, °C, joint order (0 when unknown).
+    pub temperature: [i8; NUM_JOINTS],
+    /// Battery state of charge, % (−1 when unknown).
+    pub battery_percent: i8,
+}
+
+/// Device slots in `robot_state_t` (`DEVICE_LEGS`, `DEVICE_ARMS`, `DEVICE_IMU`).
+pub const NUM_DEVICES: usize = robot_state_t::NUM_DEVICES as usize;
+/// Counters per device (`robot_state_t::DEVICE_COUNT_*`).
+pub const NUM_DEVICE_COUNTERS: usize = robot_state_t::NUM_DEVICE_COUNTERS as usize;
+
+/// What one device reports: the `device_*` fields of `robot_state_t` for its slot. Plain
+/// numbers, so that filling it in the servo loop costs nothing; the process turns a fault into
+/// words (device, unit, reason) outside the loop.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DeviceReport {
+    /// `DEVICE_KIND_*`.
+    pub kind: i8,
+    /// `DEVICE_STATUS_*`.
+    pub status: i8,
+    /// `DEVICE_FAULT_*`: the reason behind a fault, or the latest error while degraded.
+    pub fault: i8,
+    /// Joint index (0..17) of the unit behind `fault`, −1 for the whole device.
+    pub unit: i16,
+    /// `DEVICE_COUNT_*` counters, monotonic since start-up.
+    pub counters: [i64; NUM_DEVICE_COUNTERS],
+}
+
+impl DeviceReport {
+    /// An empty slot.
+    pub const NONE: DeviceReport = DeviceReport::healthy(robot_state_t::DEVICE_KIND_NONE);
+
+    /// A device of `kind` with nothing to report.
+    pub const fn healthy(kind: i8) -> DeviceReport {
+        DeviceReport {
+            kind,
+            status: robot_state_t::DEVICE_STATUS_OK,
+            fault: robot_state_t::DEVICE_FAULT_NONE,
+            unit: -1,
+            counters: [0; NUM_DEVICE_COUNTERS],
+        }
+    }
+
+    /// Whether the device's fault is latched (the robot side must stop).
+    pub fn is_fault(&self) -> bool {
+        self.status == robot_state_t::DEVICE_STATUS_FAULT
+    }
+}
+
+impl Default for DeviceReport {
+    fn default() -> Self {
+        DeviceReport::NONE
+    }
 }
 
 impl Default for Sensors {
@@ -48,6 +105,9 @@ impl Default for Sensors {
             imu_acc: [0.0; 3],
             foot_force: [0.0; 4],
             faults: 0,
+            devices: [DeviceReport::NONE; NUM_DEVICES],
+            temperature: [0; NUM_JOINTS],
+            battery_percent: -1,
         }
     }
 }

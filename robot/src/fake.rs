@@ -1,7 +1,7 @@
 //! An in-memory backend for tests of the runtime: every joint is a rigid rotor
 //! (`I q̈ = τ − b q̇`), integrated exactly per servo period; the base does not move.
 
-use crate::backend::{ActuatorCommand, Backend, BackendError, Sensors};
+use crate::backend::{ActuatorCommand, Backend, BackendError, DeviceReport, Sensors};
 use crate::NUM_JOINTS;
 
 /// A fake robot: 18 independent joints, perfect sensors.
@@ -18,6 +18,8 @@ pub struct FakeBackend {
     pub safe_stops: u32,
     /// Make the next `step` fail, to test fault handling.
     pub fail_next_step: bool,
+    /// From this backend time on, device slot `.1` reports `.2` (device-fault tests).
+    pub device_report_at: Option<(i64, usize, DeviceReport)>,
 }
 
 impl FakeBackend {
@@ -35,6 +37,7 @@ impl FakeBackend {
             last_command: ActuatorCommand::default(),
             safe_stops: 0,
             fail_next_step: false,
+            device_report_at: None,
         }
     }
 }
@@ -68,6 +71,11 @@ impl Backend for FakeBackend {
         }
         self.sensors.gripper_q = self.last_command.gripper_q_des;
         self.sensors.time_us += self.period_us;
+        if let Some((at, slot, report)) = self.device_report_at {
+            if self.sensors.time_us >= at {
+                self.sensors.devices[slot] = report;
+            }
+        }
         Ok(())
     }
 

@@ -20,6 +20,13 @@
 //! [`NodeConfig::stop_damping_us`] of backend time, without waiting for answers, so that a
 //! standing robot sits down and every peer sees the stop, and only then calls the backend's
 //! `safe_stop`. A run that reaches its `duration_us` ends without that phase.
+//!
+//! Device faults: a backend reports each device's health in [`Sensors::devices`]. When one
+//! reports a latched fault (`DEVICE_STATUS_FAULT`: a Go1 link that stopped answering, a servo
+//! that went silent, a motor over temperature), the loop stops exactly as on a stop request —
+//! e-stop latched, damping, states published, then `safe_stop` — and records the device in
+//! [`RunStats::device_fault`] for the process to report in words. The fault reaches every peer
+//! at once in `robot_state_t` (`FAULT_DEVICE` and the `device_*` fields).
 
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{Arc, Mutex};
@@ -28,7 +35,7 @@ use std::time::{Duration, Instant};
 use locoman_types::channels;
 use locoman_types::locoman::{joint_command_t, robot_state_t, sim_truth_t};
 
-use crate::backend::{ActuatorCommand, Backend, BackendError, Sensors};
+use crate::backend::{ActuatorCommand, Backend, BackendError, DeviceReport, Sensors};
 use crate::runtime::Runtime;
 
 /// How long lockstep polls for an answer before it blocks.
@@ -104,9 +111,12 @@ pub struct RunStats {
     pub end_time_us: i64,
     /// Commands lost on purpose ([`NodeConfig::command_drop`]).
     pub commands_dropped: u64,
-    /// Whether the run ended on a stop request (then through the damping phase) rather than at
-    /// its duration.
+    /// Whether the run ended on a stop request or a device fault (then through the damping
+    /// phase) rather than at its duration.
     pub stopped: bool,
+    /// The device slot (`robot_state_t::DEVICE_*`) and report of the latched device fault that
+    /// stopped the run, if one did.
+    pub device_fault: Option<(usize, DeviceReport)>,
 }
 
 /// Why the loop stopped with an error.
@@ -260,7 +270,7 @@ fn run_loop<B: Backend>(
         }
         stats.states_published += 1;
 
-        if stop_at_us.is_none() && stop.load(Ordering::Relaxed) {
+        if stop_at_us.is_none() && stop_requested(&sensors, stop, &mut stats) {
             stop_at_us = Some(begin_stop(shared, sensors.time_us, config));
         }
         if let (Pacing::Lockstep { answer_timeout }, None) = (config.pacing, stop_at_us) {
@@ -291,7 +301,7 @@ fn run_loop<B: Backend>(
         }
 
         for _ in 0..config.servo_per_control {
-            if stop_at_us.is_none() && stop.load(Ordering::Relaxed) {
+            if stop_at_us.is_none() && stop_requested(&sensors, stop, &mut stats) {
                 stop_at_us = Some(begin_stop(shared, sensors.time_us, config));
             }
             let done = match stop_at_us {
@@ -342,6 +352,16 @@ fn run_loop<B: Backend>(
     stats.commands_dropped = drops.count.load(Ordering::Relaxed);
     stats.stopped = stop_at_us.is_some();
     Ok(stats)
+}
+
+/// Whether to begin the stop phase now: a stop request, or a device whose fault is latched
+/// (the first such device is recorded in `stats`).
+fn stop_requested(sensors: &Sensors, stop: &AtomicBool, stats: &mut RunStats) -> bool {
+    if let Some(i) = sensors.devices.iter().position(DeviceReport::is_fault) {
+        stats.device_fault = Some((i, sensors.devices[i]));
+        return true;
+    }
+    stop.load(Ordering::Relaxed)
 }
 
 /// Latches the e-stop of a stop request at backend time `now_us`; returns when the damping

@@ -33,7 +33,7 @@
 use locoman_types::locoman::{estop_t, joint_command_t, robot_state_t};
 use locoman_types::Message;
 
-use crate::backend::{ActuatorCommand, ActuatorMode, Sensors};
+use crate::backend::{ActuatorCommand, ActuatorMode, DeviceReport, Sensors};
 use crate::gate::{CommandGate, GateConfig, Reject};
 use crate::limits::JointLimits;
 use crate::{pd, NUM_JOINTS};
@@ -351,6 +351,9 @@ impl Runtime {
             self.apply_limits(s, &mut out.tau);
         }
         self.faults |= s.faults;
+        if s.devices.iter().any(DeviceReport::is_fault) {
+            self.faults |= robot_state_t::FAULT_DEVICE;
+        }
         self.tau_cmd = out.tau;
     }
 
@@ -392,6 +395,7 @@ impl Runtime {
     /// Fills the state message for the current sensors and numbers it; transient fault bits
     /// are cleared afterwards (the watchdog bit stays until the next ARM).
     pub fn fill_state(&mut self, s: &Sensors, out: &mut robot_state_t) {
+        out.version = robot_state_t::VERSION;
         out.utime = s.time_us;
         out.seq = self.next_state_seq;
         self.next_state_seq += 1;
@@ -414,6 +418,15 @@ impl Runtime {
         out.last_command_seq = self.gate.last_accepted_seq();
         out.commands_accepted = self.gate.accepted();
         out.commands_rejected = *self.gate.rejected();
+        for (i, d) in s.devices.iter().enumerate() {
+            out.device_kind[i] = d.kind;
+            out.device_status[i] = d.status;
+            out.device_fault[i] = d.fault;
+            out.device_unit[i] = d.unit;
+            out.device_counters[i] = d.counters;
+        }
+        out.temperature = s.temperature;
+        out.battery_percent = s.battery_percent;
     }
 
     /// Whether the latest accepted command answers the state with this seq (lockstep).

@@ -67,6 +67,7 @@
 pub mod actuators;
 pub mod backend;
 pub mod config;
+pub mod emulator;
 pub mod gripper;
 pub mod model;
 pub mod noise;

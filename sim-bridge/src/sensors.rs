@@ -17,8 +17,9 @@
 //! channel samples, in a fixed order, so a run is reproducible from its seed.
 //! Allocation-free after [`SensorModel::new`].
 
-use locoman_robot::backend::Sensors;
+use locoman_robot::backend::{DeviceReport, Sensors, NUM_DEVICES};
 use locoman_robot::NUM_JOINTS;
+use locoman_types::locoman::robot_state_t;
 
 use crate::config::SensorConfig;
 use crate::noise::Gaussian;
@@ -131,6 +132,7 @@ impl SensorModel {
         out.imu_acc = imu.imu_acc;
         out.foot_force = at(self.latency[FEET]).foot_force;
         out.faults = 0;
+        out.devices = [DeviceReport::healthy(robot_state_t::DEVICE_KIND_SIM); NUM_DEVICES];
         out.time_us = self.ring[self.newest].time_us;
     }
 

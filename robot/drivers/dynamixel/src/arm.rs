@@ -5,22 +5,27 @@
 //!
 //! # Angles
 //!
-//! The public LocoMan code maps a model angle `q` to the servo's angle `θ` (rad, `ticks·2π/4096`,
-//! *not* centred) as `θ = circle + scale·q + offset`, with per-joint `scale` and `offset` in the
-//! order right j1 j2 j3 gripper, left j1 j2 j3 gripper:
-//! scale `[−1, 1, −1, 1, 1, 1, −1, 1]`, offset `[−π, 0, 0, 0, π, 0, 0, 0]`. So
+//! A model angle `q` (the URDF's, `robot/description`) maps to the servo's angle `θ` (rad,
+//! `ticks·2π/4096`, *not* centred) as `θ = circle + scale·q + offset`, with per-joint `scale`
+//! and `offset` in the order right j1 j2 j3 gripper, left j1 j2 j3 gripper:
 //!
 //! ```text
 //! ticks = round((scale·q + offset)·4096/2π) + circle_ticks
 //! q     = ((ticks − circle_ticks)·2π/4096 − offset) / scale
 //! ```
 //!
-//! The stowed j1 (`q = −π`) gives `θ = −1·(−π) − π = 0` on the right and `1·(−π) + π = 0` on the
-//! left: servo zero, tick 0, on both sides. `circle_ticks` comes from 2048 = the centre of a
-//! turn: after the mode switch the servo reports its position within one turn (0..4095), and a
-//! reading above 2048 (past half a turn) is taken as a negative angle, `circle_ticks = 4096`,
-//! else 0 — the public code's `circle_offset` of 2π for readings above 180°. From then on the
-//! servo counts multi-turn (current-based position mode), so positions stay continuous.
+//! Defaults: scale `[−1, 1, −1, 1, 1, 1, −1, 1]` and offset 0 everywhere. The public LocoMan
+//! code has the same scales with offsets `[−π, 0, 0, 0, π, 0, 0, 0]`, because its j1 is zero
+//! half a turn away from ours: its stowed j1 is `q = −π`, ours is `q = 0` (arm folded up along
+//! the calf, `generate_urdf.py`). Both put the stowed j1 at servo zero, tick 0, on both sides.
+//!
+//! `circle_ticks` (a whole number of turns) is chosen once, at start-up: after the mode switch
+//! the servo reports its position within one turn (0..4095), and the reading is taken as the
+//! angle within half a turn of the joint's range centre ([`ArmConfig::centre`]: 1.92 rad for
+//! j1, whose range is −30°..250°, 0 for the centred j2, j3 and grippers). Every angle of a range
+//! narrower than a turn is so read without ambiguity (for the centred joints this is the public
+//! code's rule: a reading past half a turn is a negative angle). From then on the servo counts
+//! multi-turn (current-based position mode), so positions stay continuous.
 //!
 //! # Gains
 //!
@@ -72,6 +77,9 @@ pub const JOINT_NAMES: [&str; NUM_SERVOS] = [
     "left_gripper",
 ];
 
+/// Centre of j1's range −30°..250° (`robot/description/generate_urdf.py`), rad.
+const J1_CENTRE: f64 = 1.919_862_177_193_762_6;
+
 /// Arm bus configuration; every default is the public LocoMan set-up unless noted.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -80,8 +88,11 @@ pub struct ArmConfig {
     pub ids: [u8; NUM_SERVOS],
     /// Sign per joint, ±1. Default [−1, 1, −1, 1, 1, 1, −1, 1].
     pub scale: [f64; NUM_SERVOS],
-    /// Offset per joint, rad. Default [−π, 0, 0, 0, π, 0, 0, 0].
+    /// Offset per joint, rad. Default 0 (see the module docs for the public set-up's).
     pub offset: [f64; NUM_SERVOS],
+    /// Centre of each joint's range, model angle, rad: a start-up reading is taken as the angle
+    /// within half a turn of it. Default 1.92 for j1 (range −0.52..4.36), 0 for the others.
+    pub centre: [f64; NUM_SERVOS],
     /// Goal Current (102), mA, 0..=910 (the XC330-T288-T current limit). Default 900.
     pub goal_current_ma: u16,
     /// Position P gain (84) per servo, 0..=16383. Default [8, 6, 6, 4]·128 per arm.
@@ -113,7 +124,8 @@ impl Default for ArmConfig {
         ArmConfig {
             ids: [1, 2, 3, 4, 5, 6, 7, 8],
             scale: [-1.0, 1.0, -1.0, 1.0, 1.0, 1.0, -1.0, 1.0],
-            offset: [-PI, 0.0, 0.0, 0.0, PI, 0.0, 0.0, 0.0],
+            offset: [0.0; NUM_SERVOS],
+            centre: [J1_CENTRE, 0.0, 0.0, 0.0, J1_CENTRE, 0.0, 0.0, 0.0],
             goal_current_ma: 900,
             position_p: [
                 8 * 128,
@@ -182,6 +194,17 @@ impl ArmConfig {
                 "offset",
                 format!("{:?}", self.offset),
                 "finite, |offset| ≤ 2π",
+            );
+        }
+        if self
+            .centre
+            .iter()
+            .any(|c| !c.is_finite() || c.abs() > 2.0 * PI)
+        {
+            return bad(
+                "centre",
+                format!("{:?}", self.centre),
+                "finite, |centre| ≤ 2π",
             );
         }
         if self.goal_current_ma > 910 {
@@ -422,11 +445,10 @@ impl<T: Transport> ArmBus<T> {
         let present = self
             .read_i32(id, table::PRESENT_POSITION)
             .map_err(|f| self.servo_err(i, f))?;
-        self.circle_ticks[i] = if present.rem_euclid(4096) > 2048 {
-            4096
-        } else {
-            0
-        };
+        // Whole turns that bring the reading within half a turn of the range centre.
+        let angle = c.ticks_to_angle(i, present);
+        let turns = ((angle - c.centre[i]) * c.scale[i] / (2.0 * PI)).round();
+        self.circle_ticks[i] = (turns.clamp(-1e4, 1e4) as i32).saturating_mul(4096);
         step(self, table::GOAL_POSITION, &present.to_le_bytes())?;
         step(self, table::TORQUE_ENABLE, &[1])?;
         self.state.q[i] = self

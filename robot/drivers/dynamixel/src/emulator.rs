@@ -20,6 +20,18 @@
 //!   ([`Emulator::set_corrupt_crc`]).
 //! - Status return level (68) and return delay time (9) are stored but not emulated: every
 //!   instruction addressed to one servo is answered at once.
+//!
+//! # Driven from outside
+//!
+//! A physics simulation can play the motors instead of the first-order lag:
+//! [`Bus::set_externally_driven`] stops [`Bus::step`] from moving anything, [`Bus::drive`]
+//! reads what each servo's control table asks of its motor (torque enable, operating mode,
+//! goal position and current, position gains) and [`Bus::set_present`] writes back where the
+//! motor is, how fast it turns and the current it draws. Positions there are in the
+//! simulation's frame, the servo angle unwrapped: when the servo wraps its position into one
+//! turn (a mode write or a reboot) it remembers the whole turns it dropped and adds them to
+//! what the simulation reports, as a real servo's count stays continuous from its wrapped
+//! start. [`Emulator::bus_handle`] shares the bus with the simulation's thread.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -57,8 +69,34 @@ pub struct Servo {
     id: u8,
     table: [u8; TABLE_SIZE],
     position: f64,
+    /// Ticks added to the position by wrapping it into one turn (whole turns), so that
+    /// [`Bus::set_present`] and [`Bus::drive`] stay in the simulation's unwrapped frame.
+    wrapped_ticks: i32,
     silent: bool,
     corrupt_crc: bool,
+}
+
+/// What a servo's control table asks of its motor now, for a simulation driving it
+/// ([`Bus::drive`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ServoDrive {
+    /// Torque Enable (64).
+    pub torque_enabled: bool,
+    /// Operating Mode (11).
+    pub operating_mode: u8,
+    /// Goal Position (116), ticks, in the frame of [`Bus::set_present`] (the turns the servo
+    /// dropped when it wrapped its position taken off).
+    pub goal_position: i64,
+    /// Goal Current (102), mA.
+    pub goal_current_ma: i16,
+    /// Current Limit (38), mA.
+    pub current_limit_ma: u16,
+    /// Position P, I and D Gain (84, 82, 80), control-table units.
+    pub position_p_gain: u16,
+    pub position_i_gain: u16,
+    pub position_d_gain: u16,
+    /// Hardware Error Status (70).
+    pub hardware_error: u8,
 }
 
 fn ram_defaults(t: &mut [u8; TABLE_SIZE]) {
@@ -93,6 +131,7 @@ impl Servo {
             id,
             table: t,
             position: f64::from(position),
+            wrapped_ticks: 0,
             silent: false,
             corrupt_crc: false,
         };
@@ -156,6 +195,29 @@ impl Servo {
         self.publish((self.position - before) / dt, current);
     }
 
+    /// Wraps the position into one turn (0..4095), remembering the turns dropped.
+    fn wrap_position(&mut self) {
+        let wrapped = self.position.rem_euclid(table::TICKS_PER_REV);
+        self.wrapped_ticks = self
+            .wrapped_ticks
+            .wrapping_add((wrapped - self.position).round() as i32);
+        self.position = wrapped;
+    }
+
+    fn drive(&self) -> ServoDrive {
+        ServoDrive {
+            torque_enabled: self.torque_on(),
+            operating_mode: self.table[table::OPERATING_MODE as usize],
+            goal_position: i64::from(self.i32_at(116)) - i64::from(self.wrapped_ticks),
+            goal_current_ma: self.u16_at(102) as i16,
+            current_limit_ma: self.u16_at(38),
+            position_p_gain: self.u16_at(84),
+            position_i_gain: self.u16_at(82),
+            position_d_gain: self.u16_at(80),
+            hardware_error: self.table[70],
+        }
+    }
+
     fn read_only(address: usize) -> bool {
         matches!(address, 0..=6 | 69 | 70 | 120..=147)
     }
@@ -187,7 +249,7 @@ impl Servo {
             }
         }
         if (address..end).contains(&(table::OPERATING_MODE as usize)) {
-            self.position = self.position.rem_euclid(table::TICKS_PER_REV);
+            self.wrap_position();
             self.set_goal_to_present();
             self.publish(0.0, 0.0);
         }
@@ -196,7 +258,7 @@ impl Servo {
 
     fn reboot(&mut self) {
         ram_defaults(&mut self.table);
-        self.position = self.position.rem_euclid(table::TICKS_PER_REV);
+        self.wrap_position();
         self.set_goal_to_present();
         self.publish(0.0, 0.0);
     }
@@ -207,6 +269,8 @@ impl Servo {
 pub struct Bus {
     servos: Vec<Servo>,
     config: EmulatorConfig,
+    /// The motion comes from outside ([`Bus::set_present`]); [`Bus::step`] moves nothing.
+    external: bool,
     /// Instruction packets received with a bad CRC or length (a real servo drops them).
     pub rx_corrupt: u64,
     /// Instruction packets handled.
@@ -221,6 +285,7 @@ impl Bus {
                 .map(|&id| Servo::new(id, config.initial_position))
                 .collect(),
             config,
+            external: false,
             rx_corrupt: 0,
             rx_packets: 0,
         }
@@ -230,12 +295,47 @@ impl Bus {
         self.servos.iter_mut().find(|s| s.id == id)
     }
 
-    /// Advances every servo's motion by `dt`.
+    /// Advances every servo's motion by `dt` (nothing when externally driven).
     pub fn step(&mut self, dt: Duration) {
+        if self.external {
+            return;
+        }
         let tau = self.config.time_constant.as_secs_f64().max(1e-6);
         for s in &mut self.servos {
             s.step(dt.as_secs_f64(), tau);
         }
+    }
+
+    /// Hands the servos' motion to a simulation (true) or back to the built-in lag (false).
+    pub fn set_externally_driven(&mut self, external: bool) {
+        self.external = external;
+    }
+
+    pub fn is_externally_driven(&self) -> bool {
+        self.external
+    }
+
+    /// What servo `id`'s control table asks of its motor; `None` for an unknown ID.
+    pub fn drive(&self, id: u8) -> Option<ServoDrive> {
+        self.servos.iter().find(|s| s.id == id).map(Servo::drive)
+    }
+
+    /// Sets servo `id`'s Present Position (ticks, the simulation's unwrapped frame; rounded),
+    /// Present Velocity (ticks/s, reported in 0.229 rev/min units) and Present Current (mA).
+    /// False for an unknown ID.
+    pub fn set_present(
+        &mut self,
+        id: u8,
+        position_ticks: f64,
+        velocity_ticks_s: f64,
+        current_ma: f64,
+    ) -> bool {
+        let Some(s) = self.servo(id) else {
+            return false;
+        };
+        s.position = position_ticks + f64::from(s.wrapped_ticks);
+        s.publish(velocity_ticks_s, current_ma);
+        true
     }
 
     fn status(out: &mut Vec<u8>, servo: &Servo, code: u8, data: &[u8]) {
@@ -431,6 +531,12 @@ impl Emulator {
         self.slave.take()
     }
 
+    /// The bus itself, shared, for a simulation thread that drives the servos
+    /// ([`Bus::set_externally_driven`]).
+    pub fn bus_handle(&self) -> Arc<Mutex<Bus>> {
+        Arc::clone(&self.bus)
+    }
+
     /// Locks the bus (for assertions and fault injection).
     pub fn bus(&self) -> MutexGuard<'_, Bus> {
         self.bus.lock().unwrap_or_else(|p| p.into_inner())
@@ -553,4 +659,59 @@ fn serve<T: Transport>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn write(bus: &mut Bus, id: u8, address: u16, data: &[u8]) {
+        let mut params = address.to_le_bytes().to_vec();
+        params.extend_from_slice(data);
+        let mut out = Vec::new();
+        bus.handle(id, Instruction::Write as u8, &params, &mut out);
+        assert!(!out.is_empty());
+    }
+
+    #[test]
+    fn an_externally_driven_servo_moves_only_when_told_and_keeps_its_frame_across_a_wrap() {
+        let mut bus = Bus::new(&[1], EmulatorConfig::default());
+        bus.set_externally_driven(true);
+        // Half a turn below zero, as a simulation would report it before the mode switch.
+        assert!(bus.set_present(1, -2100.0, 0.0, 0.0));
+        assert!(!bus.set_present(9, 0.0, 0.0, 0.0));
+        write(&mut bus, 1, table::OPERATING_MODE, &[5]);
+        // The servo now reads within one turn, the simulation's frame unchanged.
+        let present = |bus: &Bus| {
+            let s = bus.servos.iter().find(|s| s.id == 1).unwrap();
+            s.i32_at(132)
+        };
+        assert_eq!(present(&bus), 4096 - 2100);
+        write(
+            &mut bus,
+            1,
+            table::GOAL_POSITION,
+            &(4096 - 2000i32).to_le_bytes(),
+        );
+        write(&mut bus, 1, table::TORQUE_ENABLE, &[1]);
+        let d = bus.drive(1).unwrap();
+        assert!(d.torque_enabled);
+        assert_eq!(d.operating_mode, 5);
+        assert_eq!(d.goal_position, -2100, "torque on sets goal = present");
+        write(
+            &mut bus,
+            1,
+            table::GOAL_POSITION,
+            &(4096 - 2000i32).to_le_bytes(),
+        );
+        assert_eq!(bus.drive(1).unwrap().goal_position, -2000);
+        assert_eq!(bus.drive(1).unwrap().goal_current_ma, 910);
+        bus.step(Duration::from_millis(100));
+        assert_eq!(present(&bus), 4096 - 2100, "step moves nothing");
+        bus.set_present(1, -2050.4, 0.229 * 4096.0 / 60.0, -12.0);
+        assert_eq!(present(&bus), 4096 - 2050);
+        let s = bus.servos.iter().find(|s| s.id == 1).unwrap();
+        assert_eq!(s.i32_at(128), 1, "one 0.229 rev/min unit");
+        assert_eq!(s.u16_at(126) as i16, -12);
+    }
 }

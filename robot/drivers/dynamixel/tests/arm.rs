@@ -66,23 +66,17 @@ fn start_configures_every_servo_as_the_locoman_set_up() {
 }
 
 #[test]
-fn stowed_j1_is_minus_pi_at_servo_zero_on_both_arms() {
+fn stowed_j1_is_servo_zero_on_both_arms_and_readings_fall_in_the_range() {
     let (_emu, arm) = start();
     let c = arm.config();
-    assert_eq!(c.angle_to_ticks(0, -PI), 0);
-    assert_eq!(c.angle_to_ticks(4, -PI), 0);
-    assert!(
-        (arm.state().q[0] + PI).abs() < 1e-12,
-        "{}",
-        arm.state().q[0]
-    );
-    assert!(
-        (arm.state().q[4] + PI).abs() < 1e-12,
-        "{}",
-        arm.state().q[4]
-    );
-    // j2 (scale 1, offset 0) at the initial 2048 ticks = half a turn, not past it: +π.
-    assert!((arm.state().q[1] - PI).abs() < 1e-12);
+    assert_eq!(c.angle_to_ticks(0, 0.0), 0);
+    assert_eq!(c.angle_to_ticks(4, 0.0), 0);
+    for i in [0, 4] {
+        let q = arm.state().q[i];
+        assert!(q.abs() < 1e-12, "joint {i}: {q}");
+    }
+    // j2 (centred, scale 1) at the emulator's initial 2048 ticks = half a turn: ±π.
+    assert!((arm.state().q[1].abs() - PI).abs() < 1e-12);
     // Round trip within half a tick for every joint.
     for i in 0..8 {
         for k in -20..=20 {
@@ -101,19 +95,23 @@ fn readings_past_half_a_turn_are_negative_angles() {
     let (host, dev) = MemoryTransport::pair();
     let emu = Emulator::spawn(dev, &IDS, EmulatorConfig::default());
     emu.set_position(2, 3072); // three quarters of a turn = −π/2 for j2 (scale 1)
+                               // Right j1 (scale −1) at 250° − 360°: its range's top end, not −110°.
+    emu.set_position(1, -((250.0f64 - 360.0) / 360.0 * 4096.0).round() as i32);
+    // Left j1 (scale 1) a quarter turn past servo zero backwards: −90° is outside −30°..250°,
+    // so it reads as 270°, the nearer end.
+    emu.set_position(5, 3072);
     let arm = ArmBus::start(host, config()).unwrap();
-    assert!(
-        (arm.state().q[1] + PI / 2.0).abs() < 1e-12,
-        "{}",
-        arm.state().q[1]
-    );
+    let q = arm.state().q;
+    assert!((q[1] + PI / 2.0).abs() < 1e-12, "{}", q[1]);
+    assert!((q[0] - 250f64.to_radians()).abs() < 2e-3, "{}", q[0]);
+    assert!((q[4] - 1.5 * PI).abs() < 1e-12, "{}", q[4]);
 }
 
 #[test]
 fn cycles_track_the_goals() {
     let (emu, mut arm) = start();
     let mut q = arm.state().q;
-    q[0] = -PI + 0.5;
+    q[0] = 0.5;
     q[1] = PI - 0.3;
     q[6] += 0.4;
     run_for(&mut arm, &q, Duration::from_millis(300));

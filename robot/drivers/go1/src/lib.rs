@@ -121,6 +121,13 @@ pub mod responder;
 pub mod safety;
 pub mod transport;
 
+/// Newtons per raw count of `LowState::foot_force`: the scale of the hardware emulator
+/// (`locoman-emulator`, which reports a foot's normal force as N / this) and of the default
+/// robot-side configuration. No source publishes the real sensors' scale, and their raw values
+/// drift (they are uncalibrated pressure sensors): a real robot's must be calibrated, per foot,
+/// before its foot forces mean newtons.
+pub const FOOT_FORCE_N_PER_COUNT: f64 = 0.1;
+
 pub use driver::{Counters, DriverConfig, FaultReason, Go1Driver, Go1Error, Outcome};
 pub use frame::{
     BmsState, DecodeError, Imu, LowCmd, LowState, MotorCmd, MotorState, MODE_IDLE, MODE_SERVO,

@@ -129,6 +129,15 @@ impl<S: StateSource> ResponderCore<S> {
     pub fn reply(&self) -> &[u8; STATE_LEN] {
         &self.tx
     }
+
+    /// The state source (e.g. to read what a simulation behind it recorded).
+    pub fn source(&self) -> &S {
+        &self.source
+    }
+
+    pub fn source_mut(&mut self) -> &mut S {
+        &mut self.source
+    }
 }
 
 impl<S: StateSource + Send + 'static> ResponderCore<S> {
