@@ -258,6 +258,11 @@ fn run_loop<B: Backend>(
         // One control period: publish the state, (lockstep) wait for its answer, then the
         // servo ticks of the period.
         now_us.store(sensors.time_us, Ordering::Relaxed);
+        // A device fault read at the end of the last period stops the run before this state
+        // goes out, so that the state that first shows the fault also shows the e-stop.
+        if stop_at_us.is_none() && device_fault(&sensors, &mut stats) {
+            stop_at_us = Some(begin_stop(shared, sensors.time_us, config));
+        }
         let seq = {
             let mut rt = shared.lock().unwrap_or_else(|p| p.into_inner());
             rt.fill_state(&sensors, &mut state);
@@ -357,11 +362,18 @@ fn run_loop<B: Backend>(
 /// Whether to begin the stop phase now: a stop request, or a device whose fault is latched
 /// (the first such device is recorded in `stats`).
 fn stop_requested(sensors: &Sensors, stop: &AtomicBool, stats: &mut RunStats) -> bool {
-    if let Some(i) = sensors.devices.iter().position(DeviceReport::is_fault) {
-        stats.device_fault = Some((i, sensors.devices[i]));
-        return true;
+    device_fault(sensors, stats) || stop.load(Ordering::Relaxed)
+}
+
+/// Whether a device reports a latched fault (the first such device is recorded in `stats`).
+fn device_fault(sensors: &Sensors, stats: &mut RunStats) -> bool {
+    match sensors.devices.iter().position(DeviceReport::is_fault) {
+        Some(i) => {
+            stats.device_fault = Some((i, sensors.devices[i]));
+            true
+        }
+        None => false,
     }
-    stop.load(Ordering::Relaxed)
 }
 
 /// Latches the e-stop of a stop request at backend time `now_us`; returns when the damping

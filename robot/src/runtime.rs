@@ -413,6 +413,11 @@ impl Runtime {
         if self.mode == Mode::Estop {
             faults |= robot_state_t::FAULT_ESTOP;
         }
+        // At once, not from the next servo tick: the state that first shows a device's fault
+        // also carries the bit.
+        if s.devices.iter().any(DeviceReport::is_fault) {
+            faults |= robot_state_t::FAULT_DEVICE;
+        }
         out.fault_flags = faults;
         self.faults &= robot_state_t::FAULT_WATCHDOG;
         out.last_command_seq = self.gate.last_accepted_seq();

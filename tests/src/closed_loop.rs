@@ -30,17 +30,33 @@ use lcm_codec::Message;
 use locoman_controller::process::{self, LoopOptions, LoopStats};
 use locoman_controller::{Controller, ControllerConfig};
 use locoman_description::Description;
+use locoman_hardware::{open_go1, HardwareConfig};
 use locoman_operator::scenario::Scenario;
 use locoman_report::{analyze, Report, ReportOptions};
-use locoman_robot::backend::{ActuatorCommand, Backend, Sensors};
+use locoman_robot::backend::{ActuatorCommand, Backend, DeviceReport, Sensors, NUM_DEVICES};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, CommandDrop, NodeConfig, Pacing, RunStats};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
+use locoman_sim::emulator::{EmulatorOptions, EmulatorStats, HardwareEmulator};
 use locoman_sim::{MujocoBackend, SimConfig};
 use locoman_types::channels;
 use locoman_types::locoman::{
     controller_status_t, estop_t, robot_state_t, sim_truth_t, user_command_t,
 };
+
+/// `robot/config/emulator.toml` pointed at `emulator`'s Go1 socket and Dynamixel pty.
+pub fn emulator_robot_config(emulator: &HardwareEmulator) -> HardwareConfig {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../robot/config/emulator.toml");
+    let mut config = HardwareConfig::load(Path::new(path)).expect("robot/config/emulator.toml");
+    config
+        .legs
+        .go1
+        .as_mut()
+        .expect("the emulator config drives Go1 legs")
+        .robot = emulator.go1_addr();
+    config.arms.port = emulator.serial_path().to_owned();
+    config
+}
 
 /// The controller configuration of simulated runs (`controller/config/sim.toml`).
 pub fn sim_controller_config() -> ControllerConfig {
@@ -168,8 +184,92 @@ pub struct ClosedLoop {
     /// above 0.2 m, is below 0.12 m), e.g. in a search for the largest push it survives.
     /// Default false.
     pub stop_on_fall: bool,
+    /// What the controller talks to. Default [`RobotSide::Sim`].
+    pub robot_side: RobotSide,
+    /// [`RobotSide::EmulatedHardware`]: faults the emulator injects, each once the simulation
+    /// reaches its time.
+    pub hardware_faults: Vec<HardwareFault>,
     /// Where to write the log.
     pub log: PathBuf,
+}
+
+/// The robot side of a run over LCM.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RobotSide {
+    /// `node::run` over `MujocoBackend`, as `locoman-sim` runs it.
+    Sim,
+    /// `node::run` over the hardware backend of `locoman-robot` (`robot/config/emulator.toml`),
+    /// talking Go1 low-level UDP and Dynamixel Protocol 2.0 to the hardware emulator
+    /// (`HardwareEmulator`, the same MuJoCo model behind the wire protocols, lockstep: one
+    /// physics step per LowCmd). The emulator publishes the ground truth.
+    EmulatedHardware,
+}
+
+/// A fault injected by the hardware emulator at a simulation time.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HardwareFault {
+    pub at_s: f64,
+    pub fault: InjectedFault,
+}
+
+/// What the emulator does wrong.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InjectedFault {
+    /// Drop the next n LowState replies (`u32::MAX`: the link goes silent).
+    Go1DropReplies(u32),
+    /// Send the next n replies with a CRC that does not match.
+    Go1CorruptReplies(u32),
+    /// Send the next n replies 700 bytes long.
+    Go1WrongLength(u32),
+    /// Send the next n replies this many µs late.
+    Go1DelayReplies { count: u32, us: u64 },
+    /// The servo with this ID stops answering.
+    ServoSilent(u8),
+    /// The servo reports these hardware error bits (address 70) until rebooted.
+    ServoHardwareError { id: u8, bits: u8 },
+    /// The servo's replies carry a wrong CRC from now on.
+    ServoCorruptCrc(u8),
+}
+
+impl InjectedFault {
+    fn apply(self, emulator: &HardwareEmulator) {
+        let f = emulator.go1_faults();
+        match self {
+            InjectedFault::Go1DropReplies(n) => f.drop_next.store(n, Ordering::Release),
+            InjectedFault::Go1CorruptReplies(n) => f.corrupt_crc_next.store(n, Ordering::Release),
+            InjectedFault::Go1WrongLength(n) => f.wrong_length_next.store(n, Ordering::Release),
+            InjectedFault::Go1DelayReplies { count, us } => {
+                f.delay_us.store(us, Ordering::Release);
+                f.delay_next.store(count, Ordering::Release);
+            }
+            InjectedFault::ServoSilent(id) => emulator.dynamixel().set_silent(id, true),
+            InjectedFault::ServoHardwareError { id, bits } => {
+                emulator.dynamixel().set_hardware_error(id, bits)
+            }
+            InjectedFault::ServoCorruptCrc(id) => emulator.dynamixel().set_corrupt_crc(id, true),
+        }
+    }
+}
+
+/// Applies `faults` as the emulator's simulation time reaches each one (polling every 100 µs
+/// of wall time) until `finished`; returns the simulation time each was applied at, µs.
+fn inject(
+    emulator: &HardwareEmulator,
+    faults: &[HardwareFault],
+    finished: &AtomicBool,
+) -> Vec<i64> {
+    let mut applied = Vec::with_capacity(faults.len());
+    while applied.len() < faults.len() && !finished.load(Ordering::Relaxed) {
+        let next = faults[applied.len()];
+        let now = emulator.sim_time_us();
+        if now as f64 >= next.at_s * 1e6 {
+            next.fault.apply(emulator);
+            applied.push(now);
+        } else {
+            thread::sleep(Duration::from_micros(100));
+        }
+    }
+    applied
 }
 
 /// What a run produced.
@@ -180,6 +280,14 @@ pub struct Outcome {
     pub log: PathBuf,
     /// In-process runs: the length of every burst of lost commands, in order.
     pub loss_bursts: Vec<u32>,
+    /// [`RobotSide::EmulatedHardware`]: what the emulator counted, and the devices' reports
+    /// at the end of the run.
+    pub emulator: Option<EmulatorStats>,
+    pub devices: Option<[DeviceReport; NUM_DEVICES]>,
+    /// The simulation time each of [`ClosedLoop::hardware_faults`] was applied at, µs.
+    pub injected_at_us: Vec<i64>,
+    /// The emulator's [`HardwareEmulator::last_stiff_command_us`] at the end of the run.
+    pub last_stiff_command_us: Option<i64>,
 }
 
 impl ClosedLoop {
@@ -196,6 +304,8 @@ impl ClosedLoop {
             answer_timeout: Duration::from_millis(100),
             realtime: false,
             stop_on_fall: false,
+            robot_side: RobotSide::Sim,
+            hardware_faults: Vec::new(),
             log: log.to_owned(),
         }
     }
@@ -299,7 +409,6 @@ impl ClosedLoop {
 
         // The robot side, on this thread.
         let lcm = Lcm::new(Some(&self.url)).expect("robot LCM");
-        let mut backend = MujocoBackend::new(self.sim.clone()).expect("MuJoCo backend");
         let desc = Description::locoman();
         let runtime = Runtime::new(
             RuntimeConfig::default(),
@@ -324,8 +433,44 @@ impl ClosedLoop {
             }),
             ..NodeConfig::default()
         };
-        let (robot, _) =
-            node::run(&mut backend, runtime, &lcm, &config, &self_stop).expect("robot side");
+        let (mut injected_at_us, mut last_stiff_command_us) = (Vec::new(), None);
+        let (robot, emulator, devices) = match self.robot_side {
+            RobotSide::Sim => {
+                let mut backend = MujocoBackend::new(self.sim.clone()).expect("MuJoCo backend");
+                let (stats, _) = node::run(&mut backend, runtime, &lcm, &config, &self_stop)
+                    .expect("robot side");
+                (stats, None, None)
+            }
+            RobotSide::EmulatedHardware => {
+                let emulator = HardwareEmulator::spawn(EmulatorOptions {
+                    go1_bind: "127.0.0.1:0".parse().unwrap(),
+                    sim: self.sim.clone(),
+                    lcm_url: Some(self.url.clone()),
+                    ..EmulatorOptions::default()
+                })
+                .expect("hardware emulator");
+                let mut robot = open_go1(&emulator_robot_config(&emulator)).expect("locoman-robot");
+                let limits = JointLimits::from_description(&desc).unwrap();
+                let checks = robot.run_checks(&limits);
+                assert!(checks.passed(), "start-up checks refused:\n{checks}");
+                robot.arm().expect("arming the devices");
+                let finished = AtomicBool::new(false);
+                let (stats, injected) = thread::scope(|scope| {
+                    let injector =
+                        scope.spawn(|| inject(&emulator, &self.hardware_faults, &finished));
+                    let run = node::run(&mut robot, runtime, &lcm, &config, &self_stop);
+                    finished.store(true, Ordering::Relaxed);
+                    (run, injector.join().expect("fault injector"))
+                });
+                let (stats, _) = stats.expect("robot side");
+                let mut sensors = Sensors::default();
+                let _ = robot.read(&mut sensors);
+                drop(robot);
+                injected_at_us = injected;
+                last_stiff_command_us = emulator.last_stiff_command_us();
+                (stats, Some(emulator.stop()), Some(sensors.devices))
+            }
+        };
         done.store(true, Ordering::Relaxed);
         let controllers = controllers.join().expect("controller thread");
         recorder.join().expect("recorder thread");
@@ -334,6 +479,10 @@ impl ClosedLoop {
             controllers,
             log: self.log.clone(),
             loss_bursts: Vec::new(),
+            emulator,
+            devices,
+            injected_at_us,
+            last_stiff_command_us,
         }
     }
 
@@ -355,6 +504,11 @@ impl ClosedLoop {
         mut operator: impl FnMut(&sim_truth_t, &controller_status_t) -> Option<user_command_t>,
     ) -> Outcome {
         assert!(!self.realtime, "an in-process run is lockstep");
+        assert_eq!(
+            self.robot_side,
+            RobotSide::Sim,
+            "emulated hardware runs over LCM (ClosedLoop::run)"
+        );
         let start = std::time::Instant::now();
         let mut backend = MujocoBackend::new(self.sim.clone()).expect("MuJoCo backend");
         let desc = Description::locoman();
@@ -502,6 +656,10 @@ impl ClosedLoop {
             controllers,
             log: self.log.clone(),
             loss_bursts: losses.map(|l| l.bursts).unwrap_or_default(),
+            emulator: None,
+            devices: None,
+            injected_at_us: Vec::new(),
+            last_stiff_command_us: None,
         }
     }
 }

@@ -96,10 +96,10 @@ use std::net::{SocketAddr, UdpSocket};
 use std::sync::atomic::{AtomicBool, AtomicI64, AtomicU64, Ordering};
 use std::sync::{mpsc, Arc, Mutex};
 use std::thread::JoinHandle;
-use std::time::Duration;
+use std::time::{Duration, Instant};
 
 use locoman_dynamixel::{ArmConfig, Emulator, EmulatorConfig};
-use locoman_go1::layout::RX_BUF_LEN;
+use locoman_go1::layout::{RX_BUF_LEN, STATE_LEN};
 use locoman_go1::responder::{Reply, ResponderStats};
 use locoman_go1::{Faults, LowCmd, ResponderCore};
 use locoman_robot::backend::BackendError;
@@ -219,6 +219,9 @@ pub(crate) struct Shared {
     truth_published: AtomicU64,
     truth_errors: AtomicU64,
     last_command: Mutex<LowCmd>,
+    /// Simulation time of the last LowCmd with a position gain on any leg motor, µs (−1:
+    /// none yet).
+    pub(crate) last_stiff_us: AtomicI64,
     truth: Mutex<sim_truth_t>,
     joints: Mutex<JointTruth>,
 }
@@ -297,6 +300,7 @@ impl HardwareEmulator {
             truth_published: AtomicU64::new(0),
             truth_errors: AtomicU64::new(0),
             last_command: Mutex::new(LowCmd::default()),
+            last_stiff_us: AtomicI64::new(-1),
             truth: Mutex::new(sim_truth_t::default()),
             joints: Mutex::new(JointTruth {
                 q: [0.0; NUM_JOINTS],
@@ -407,6 +411,14 @@ impl HardwareEmulator {
         lock(&self.shared.truth).clone()
     }
 
+    /// Simulation time, µs, of the last LowCmd that gave any leg motor a position gain
+    /// (Kp > 0 in servo mode): after the robot side has made the legs safe (damping: Kp = 0,
+    /// or passive) it stops growing. `None` before the first one.
+    pub fn last_stiff_command_us(&self) -> Option<i64> {
+        let t = self.shared.last_stiff_us.load(Ordering::Acquire);
+        (t >= 0).then_some(t)
+    }
+
     /// The simulation's exact joint state after the latest step.
     pub fn joints(&self) -> JointTruth {
         *lock(&self.shared.joints)
@@ -454,6 +466,18 @@ impl Drop for HardwareEmulator {
     }
 }
 
+/// A reply held back by a delay fault: it goes out at `due` while the physics goes on
+/// answering newer commands, as a frame held up in a switch would.
+struct Delayed {
+    due: Instant,
+    len: usize,
+    to: SocketAddr,
+    frame: [u8; STATE_LEN],
+}
+
+/// How long a receive waits at most, so that the loop sees a stop request.
+const RECV_WAIT: Duration = Duration::from_millis(20);
+
 /// Answers LowCmds until `stop`, or until the physics fails.
 fn serve(
     socket: &UdpSocket,
@@ -461,7 +485,23 @@ fn serve(
     stop: &AtomicBool,
 ) -> Result<(), EmulatorError> {
     let mut rx = [0u8; RX_BUF_LEN];
+    let mut delayed: Option<Delayed> = None;
     while !stop.load(Ordering::Acquire) {
+        let wait = match &delayed {
+            Some(d) => {
+                let now = Instant::now();
+                if now >= d.due {
+                    let _ = socket.send_to(&d.frame[..d.len], d.to);
+                    delayed = None;
+                    continue;
+                }
+                (d.due - now).clamp(Duration::from_micros(1), RECV_WAIT)
+            }
+            None => RECV_WAIT,
+        };
+        socket
+            .set_read_timeout(Some(wait))
+            .map_err(EmulatorError::Socket)?;
         let (n, from) = match socket.recv_from(&mut rx) {
             Ok(x) => x,
             Err(e)
@@ -489,8 +529,18 @@ fn serve(
             Reply::Now(len) => len,
             Reply::Delayed(len) => {
                 let delay = core.faults.delay_us.load(Ordering::Relaxed);
-                std::thread::sleep(Duration::from_micros(delay));
-                len
+                // One frame held back at a time; a newer delay replaces an older one's frame.
+                let d = delayed.get_or_insert(Delayed {
+                    due: Instant::now(),
+                    len: 0,
+                    to: from,
+                    frame: [0; STATE_LEN],
+                });
+                d.due = Instant::now() + Duration::from_micros(delay);
+                d.len = len;
+                d.to = from;
+                d.frame[..len].copy_from_slice(&core.reply()[..len]);
+                continue;
             }
             Reply::Nothing => continue,
         };

@@ -340,6 +340,14 @@ fn position_mode(mode: u8) -> bool {
 impl StateSource for Plant {
     fn state_for(&mut self, cmd: &LowCmd, state: &mut LowState) {
         *lock(&self.shared.last_command) = *cmd;
+        if cmd.motors[..LEG_JOINTS]
+            .iter()
+            .any(|m| m.mode == MODE_SERVO && m.kp > 0.0)
+        {
+            self.shared
+                .last_stiff_us
+                .store(self.backend.time_us(), Ordering::Release);
+        }
         if self.error.is_none() {
             if let Err(e) = self.advance(cmd) {
                 self.error = Some(EmulatorError::Physics(e));

@@ -5,9 +5,11 @@
 //! defined as **the first valid LowState received after the command was sent and before the
 //! deadline** (`reply_timeout` after the send). Each exchange:
 //!
-//! 1. drains what is already queued: a valid state there is **late** if the previous exchange
-//!    got no answer in time (the first such frame only), otherwise **unsolicited** (the robot's
-//!    extra stream frames); invalid ones count by their error;
+//! 1. drains what is already queued: a valid state there is **late** while earlier exchanges
+//!    are still without their answer (one late frame per lost exchange, at most 16 owed),
+//!    otherwise **unsolicited** (the robot's extra stream frames); invalid ones count by their
+//!    error. Without a sequence number a late frame that arrives during step 3 passes for the
+//!    answer (it is at most a few ms old); the real answer then drains as late;
 //! 2. encodes and sends the command;
 //! 3. waits for the first valid state until the deadline; invalid frames meanwhile are counted
 //!    (`crc_errors`, `wrong_length`, `bad_head`) and the wait goes on. None by the deadline is a
@@ -28,6 +30,9 @@ use crate::frame::{DecodeError, LowCmd, LowState};
 use crate::layout::{CMD_LEN, RX_BUF_LEN};
 use crate::safety::{JointTargets, Safety, SafetyError, SafetyReport};
 use crate::transport::{Device, Transport};
+
+/// Most lost exchanges whose late answers are still expected.
+const MAX_OWED: u32 = 16;
 
 /// Driver settings.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -109,7 +114,8 @@ pub struct Go1Driver<T: Transport> {
     rx: [u8; RX_BUF_LEN],
     state: LowState,
     have_state: bool,
-    last_answered: bool,
+    /// Lost exchanges whose answer may still arrive (late), at most [`MAX_OWED`].
+    owed: u32,
     counters: Counters,
     fault: Option<FaultReason>,
     last_report: SafetyReport,
@@ -126,7 +132,7 @@ impl<T: Transport> Go1Driver<T> {
             rx: [0; RX_BUF_LEN],
             state: LowState::default(),
             have_state: false,
-            last_answered: true,
+            owed: 0,
             counters: Counters::default(),
             fault: None,
             last_report: SafetyReport::default(),
@@ -217,15 +223,14 @@ impl<T: Transport> Go1Driver<T> {
     fn exchange(&mut self) -> Result<Outcome, Go1Error> {
         let device = self.device();
         // 1. Drain.
-        let mut late_pending = !self.last_answered;
         loop {
             match self.transport.try_recv(&mut self.rx) {
                 Ok(Some(n)) => {
                     // Decoded into a scratch state: a stale frame must not pass for an answer.
                     match LowState::decode(&self.rx[..n]) {
-                        Ok(_) if late_pending => {
+                        Ok(_) if self.owed > 0 => {
                             self.counters.late += 1;
-                            late_pending = false;
+                            self.owed -= 1;
                         }
                         Ok(_) => self.counters.unsolicited += 1,
                         Err(e) => self.count_decode_error(e),
@@ -258,7 +263,6 @@ impl<T: Transport> Go1Driver<T> {
                 Ok(Some(n)) => match self.state.decode_from(&self.rx[..n]) {
                     Ok(()) => {
                         self.have_state = true;
-                        self.last_answered = true;
                         self.counters.received += 1;
                         self.counters.consecutive_lost = 0;
                         return Ok(Outcome::Fresh);
@@ -280,7 +284,7 @@ impl<T: Transport> Go1Driver<T> {
 
     /// Books a lost exchange; the fault error when it latches now.
     fn lost(&mut self) -> Result<(), Go1Error> {
-        self.last_answered = false;
+        self.owed = (self.owed + 1).min(MAX_OWED);
         let c = &mut self.counters;
         c.lost += 1;
         c.consecutive_lost = c.consecutive_lost.saturating_add(1);
