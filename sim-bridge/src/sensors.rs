@@ -321,6 +321,8 @@ mod tests {
         m.record(&truth);
         let mut out = Sensors::default();
         m.read(&mut out);
+        // The simulation reports its devices as healthy simulated ones.
+        truth.devices = [DeviceReport::healthy(robot_state_t::DEVICE_KIND_SIM); NUM_DEVICES];
         assert_eq!(out, truth);
     }
 }
