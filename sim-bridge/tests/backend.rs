@@ -439,7 +439,10 @@ fn the_ideal_profile_reads_mujocos_state_exactly() {
     exact.time_us = s.time_us;
     // The physics has no devices; the sensor model reports its channels as simulated ones.
     for d in &s.devices {
-        assert_eq!(d.kind, locoman_types::locoman::robot_state_t::DEVICE_KIND_SIM);
+        assert_eq!(
+            d.kind,
+            locoman_types::locoman::robot_state_t::DEVICE_KIND_SIM
+        );
         assert!(!d.is_fault());
     }
     exact.devices = s.devices;
