@@ -2,12 +2,13 @@
 //! `locoman-emulator` (Go1 UDP and a Dynamixel pty in front of MuJoCo), `locoman-robot
 //! --config` (the hardware robot side) and `locoman-controller --scenario`, each a real
 //! process, over LCM in a private network namespace. The robot stands up and holds stance for
-//! 5 s of robot time, judged on the emulator's ground truth; then SIGINT stops the robot side
-//! through its damping phase with exit status 0, and the other two stop cleanly as well.
+//! 5 s of robot time, judged on the emulator's ground truth; `locoman-estop` latches an e-stop,
+//! confirmed by the robot's states; then SIGINT stops the robot side through its damping phase
+//! with exit status 0, and the other two stop cleanly as well.
 //!
 //! The binaries are the workspace's, next to this test's (`cargo test --workspace` builds
-//! them; `cargo build --profile test -p locoman-sim -p locoman-hardware -p locoman-controller`
-//! does for this test alone).
+//! them; `cargo build --profile test -p locoman-sim -p locoman-hardware -p locoman-controller
+//! -p locoman-operator` does for this test alone).
 
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
@@ -26,7 +27,7 @@ fn binary(name: &str) -> PathBuf {
     assert!(
         path.exists(),
         "{} is not built: cargo build --profile test -p locoman-sim -p locoman-hardware \
-         -p locoman-controller",
+         -p locoman-controller -p locoman-operator",
         path.display()
     );
     path
@@ -150,6 +151,18 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
         truth.extend(truths.try_iter());
         robot_states.extend(states.try_iter());
     }
+    // The software e-stop from a fourth process: confirmed by the robot side's states.
+    let estop = Command::new(binary("locoman-estop"))
+        .args(["--lcm-url", URL])
+        .output()
+        .unwrap();
+    let said = String::from_utf8_lossy(&estop.stdout);
+    println!(
+        "locoman-estop said: {said}{}",
+        String::from_utf8_lossy(&estop.stderr)
+    );
+    assert!(estop.status.success());
+    assert!(said.contains("mode ESTOP"), "{said}");
     interrupt(&robot);
     let code = wait(&mut robot, "locoman-robot", Duration::from_secs(30));
     let mut out = String::new();

@@ -5,7 +5,7 @@
 //! Sequence: load and validate the configuration → open the devices → start-up checks
 //! (passive leg frames and read-only servo reads only; `--dry-run` stops here, exit 0 when
 //! they pass, 1 otherwise) → arm the devices → `locoman_robot::node::run`, realtime, or in
-//! lockstep with the controller when `[clock] kind = "lockstep"`.
+//! lockstep with the controller when `[clock] kind = "lockstep"` (unless `--realtime`).
 //!
 //! Stopping: SIGINT and SIGTERM set the node's stop flag: an e-stop latched (damping), a
 //! second of damping with the states still published, then the backend's `safe_stop` (leg
@@ -56,6 +56,11 @@ struct Args {
     /// Backend time to run (default: until stopped)
     #[arg(long, value_name = "SECONDS", value_parser = positive_seconds)]
     duration: Option<f64>,
+    /// Pace the servo loop by the wall clock even with `[clock] kind = "lockstep"` (against
+    /// the emulator, for an operator at the keyboard: its time, one command per 500 µs tick,
+    /// then follows the wall clock too). A monotonic clock is always paced so
+    #[arg(long)]
+    realtime: bool,
     /// Lockstep clock: wall time to wait for the controller's answer to each state
     #[arg(long, value_name = "MS", default_value_t = 100)]
     answer_timeout_ms: u64,
@@ -124,6 +129,7 @@ fn serve<L: Legs>(
     let lcm = lcm::Lcm::new(args.lcm_url.as_deref()).context("cannot open LCM")?;
     let pacing = match robot.config().clock.kind {
         ClockKind::Monotonic => Pacing::Realtime,
+        ClockKind::Lockstep if args.realtime => Pacing::Realtime,
         ClockKind::Lockstep => Pacing::Lockstep {
             answer_timeout: Duration::from_millis(args.answer_timeout_ms),
         },
