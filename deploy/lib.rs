@@ -1,0 +1,1 @@
+//! The Debian package of the stack (work in progress).
