@@ -27,3 +27,4 @@
 pub mod gamepad;
 pub mod scenario;
 pub mod teleop;
+pub mod watch;

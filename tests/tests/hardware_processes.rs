@@ -13,6 +13,8 @@
 use std::io::{BufRead, BufReader};
 use std::path::PathBuf;
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use locoman_types::channels;
@@ -37,6 +39,20 @@ fn interrupt(child: &Child) {
     // SAFETY: kill(2) on a child's pid has no memory effects.
     let r = unsafe { libc::kill(child.id() as libc::pid_t, libc::SIGINT) };
     assert_eq!(r, 0, "kill(SIGINT)");
+}
+
+/// Kills the processes it names when the test fails half-way, so that none outlives it.
+struct KillOnPanic(Vec<u32>);
+
+impl Drop for KillOnPanic {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            for &pid in &self.0 {
+                // SAFETY: kill(2) on a child's pid has no memory effects.
+                unsafe { libc::kill(pid as libc::pid_t, libc::SIGKILL) };
+            }
+        }
+    }
 }
 
 /// Waits for `child` at most `limit`; its exit status code.
@@ -64,13 +80,32 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
         s.local_addr().unwrap()
     };
 
-    let lcm = lcm::Lcm::new(Some(URL)).unwrap();
-    let (_t, truths) = lcm
-        .subscribe_channel::<sim_truth_t>(channels::SIM_TRUTH, 100_000)
-        .unwrap();
-    let (_s, states) = lcm
-        .subscribe_channel::<robot_state_t>(channels::STATE, 100_000)
-        .unwrap();
+    // A listener of its own, on its own thread, so that no message waits in a socket buffer
+    // while the test waits for a process.
+    let seen = Arc::new(Mutex::new((
+        Vec::<sim_truth_t>::new(),
+        Vec::<robot_state_t>::new(),
+    )));
+    let done = Arc::new(AtomicBool::new(false));
+    let listener = {
+        let (seen, done) = (seen.clone(), done.clone());
+        let lcm = lcm::Lcm::new(Some(URL)).unwrap();
+        std::thread::spawn(move || {
+            let (_t, truths) = lcm
+                .subscribe_channel::<sim_truth_t>(channels::SIM_TRUTH, 100_000)
+                .unwrap();
+            let (_s, states) = lcm
+                .subscribe_channel::<robot_state_t>(channels::STATE, 100_000)
+                .unwrap();
+            while !done.load(Ordering::Relaxed) {
+                lcm.handle_timeout(Duration::from_millis(20)).unwrap();
+                let mut seen = seen.lock().unwrap();
+                seen.0.extend(truths.try_iter());
+                seen.1.extend(states.try_iter());
+            }
+        })
+    };
+    let last_truth_us = || seen.lock().unwrap().0.last().map(|t| t.utime);
 
     let mut emulator = Command::new(binary("locoman-emulator"))
         .args([
@@ -83,9 +118,10 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
         ])
         .arg("--serial-link")
         .arg(&serial)
-        .stdout(Stdio::piped())
+        .stdout(Stdio::null())
         .spawn()
         .unwrap();
+    let mut children = KillOnPanic(vec![emulator.id()]);
     let start = Instant::now();
     while !serial.exists() {
         assert!(start.elapsed() < Duration::from_secs(20), "no pty link");
@@ -123,6 +159,7 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
         .arg(&scenario)
         .spawn()
         .unwrap();
+    children.0.push(controller.id());
     std::thread::sleep(Duration::from_millis(300));
     let mut robot = Command::new(binary("locoman-robot"))
         .args(["--lcm-url", URL])
@@ -131,26 +168,55 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
         .stdout(Stdio::piped())
         .spawn()
         .unwrap();
+    children.0.push(robot.id());
     let mut robot_out = BufReader::new(robot.stdout.take().unwrap());
 
     // Stand up and hold for 5 s of robot time, then SIGINT.
-    let mut truth: Vec<sim_truth_t> = Vec::new();
-    let mut robot_states: Vec<robot_state_t> = Vec::new();
     let start = Instant::now();
-    while truth.last().is_none_or(|t| t.utime < 5_000_000) {
+    while last_truth_us().is_none_or(|t| t < 5_000_000) {
         assert!(
             start.elapsed() < Duration::from_secs(60),
             "too slow: {:?}",
-            truth.last().map(|t| t.utime)
+            last_truth_us()
         );
         assert!(
             robot.try_wait().unwrap().is_none(),
             "locoman-robot exited early"
         );
-        lcm.handle_timeout(Duration::from_millis(20)).unwrap();
-        truth.extend(truths.try_iter());
-        robot_states.extend(states.try_iter());
+        std::thread::sleep(Duration::from_millis(20));
     }
+    // What a deployment checks, from a fourth process: the robot side armed by the controller,
+    // every state answered; and an unmet expectation named.
+    let watch = |expect: &str| {
+        Command::new(binary("locoman-watch"))
+            .args([
+                "--lcm-url",
+                URL,
+                "--seconds",
+                "0.5",
+                "--controller",
+                "--expect",
+                expect,
+            ])
+            .output()
+            .unwrap()
+    };
+    let ok = watch("armed");
+    let said = String::from_utf8_lossy(&ok.stdout);
+    println!(
+        "locoman-watch said: {said}{}",
+        String::from_utf8_lossy(&ok.stderr)
+    );
+    assert!(ok.status.success());
+    // Exit 0 with --controller: at least 90 % answered (the window's last states may still be
+    // waiting for theirs).
+    assert!(
+        said.contains("mode ARMED") && said.contains("state STANCE"),
+        "{said}"
+    );
+    let unmet = watch("passive");
+    assert_eq!(unmet.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&unmet.stderr).contains("the robot side is ARMED, not PASSIVE"));
     // The software e-stop from a fourth process: confirmed by the robot side's states.
     let estop = Command::new(binary("locoman-estop"))
         .args(["--lcm-url", URL])
@@ -169,10 +235,10 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
     while robot_out.read_line(&mut out).unwrap() > 0 {}
     println!("locoman-robot said:\n{out}");
     assert_eq!(code, 0, "locoman-robot exit status");
-    while lcm.handle_timeout(Duration::from_millis(50)).unwrap() {
-        truth.extend(truths.try_iter());
-        robot_states.extend(states.try_iter());
-    }
+    std::thread::sleep(Duration::from_millis(100));
+    done.store(true, Ordering::Relaxed);
+    listener.join().unwrap();
+    let (truth, robot_states) = std::mem::take(&mut *seen.lock().unwrap());
     interrupt(&controller);
     assert_eq!(
         wait(
