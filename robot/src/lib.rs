@@ -12,6 +12,8 @@
 //!   τ = τ̄ + Kp(q̄ − q) + Kd(q̄̇ − q̇), clamped to the joint's torque limit, and the damping law
 //!   τ = −Kd_damp·q̇ the watchdog falls back to.
 //! - [`node`]: the process loop over LCM, realtime or lockstep.
+//! - [`realtime`]: what the realtime loop asks of the OS (locked memory, `SCHED_FIFO`, a pinned
+//!   CPU, absolute-deadline sleeps), and the report of what it was granted.
 //!
 //! Nothing in the servo path allocates or panics.
 //!
@@ -37,6 +39,7 @@ pub mod gate;
 pub mod limits;
 pub mod node;
 pub mod pd;
+pub mod realtime;
 pub mod runtime;
 
 /// Number of joints in every command and state array.

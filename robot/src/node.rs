@@ -4,7 +4,11 @@
 //!
 //! Pacing:
 //! - [`Pacing::Realtime`]: servo ticks follow the wall clock; late ticks are counted as
-//!   overruns and the tick period is recorded for jitter statistics.
+//!   overruns and the tick period is recorded for jitter statistics. The run first applies
+//!   [`NodeConfig::realtime`] to the calling thread, which then is the servo thread (memory
+//!   locked, `SCHED_FIFO`, pinned, absolute-deadline sleeps: see [`crate::realtime`]); what
+//!   the OS granted is in [`RunStats::realtime`]. The settings stay with that thread after the
+//!   run (a process runs the loop once, then exits).
 //! - [`Pacing::Lockstep`]: after publishing state k the loop waits (in wall time, at most
 //!   `answer_timeout`) for the command answering k, then runs the servo ticks of one control
 //!   period. Time is the backend's (simulation) time, so runs are deterministic; a missing answer
@@ -36,6 +40,7 @@ use locoman_types::channels;
 use locoman_types::locoman::{joint_command_t, robot_state_t, sim_truth_t};
 
 use crate::backend::{ActuatorCommand, Backend, BackendError, DeviceReport, Sensors};
+use crate::realtime::{self, RealtimeConfig, RealtimeConfigError, RealtimeReport, Sleeper};
 use crate::runtime::Runtime;
 
 /// How long lockstep polls for an answer before it blocks.
@@ -67,6 +72,10 @@ pub struct NodeConfig {
     /// before the backend's `safe_stop`, µs. Default 1 000 000: a standing Go1 sits down in
     /// about a second under the runtime's damping.
     pub stop_damping_us: i64,
+    /// Real-time settings of the servo thread, applied when the pacing is realtime. Default
+    /// [`RealtimeConfig::default`]: memory locked and absolute-deadline sleeps, normal
+    /// scheduling, no pinning.
+    pub realtime: RealtimeConfig,
 }
 
 /// Random loss of incoming commands (seeded, so a lockstep run stays reproducible). A lost
@@ -90,6 +99,7 @@ impl Default for NodeConfig {
             jitter_samples: 200_000,
             command_drop: None,
             stop_damping_us: 1_000_000,
+            realtime: RealtimeConfig::default(),
         }
     }
 }
@@ -117,6 +127,8 @@ pub struct RunStats {
     /// The device slot (`robot_state_t::DEVICE_*`) and report of the latched device fault that
     /// stopped the run, if one did.
     pub device_fault: Option<(usize, DeviceReport)>,
+    /// Realtime: the real-time settings in force during the run.
+    pub realtime: Option<RealtimeReport>,
 }
 
 /// Why the loop stopped with an error.
@@ -126,6 +138,8 @@ pub enum NodeError {
     Lcm(#[from] lcm::Error),
     #[error(transparent)]
     Backend(#[from] BackendError),
+    #[error("invalid real-time settings: {0}")]
+    Realtime(#[from] RealtimeConfigError),
 }
 
 /// Runs the robot side until the duration is reached or `stop` is set (then through the
@@ -138,11 +152,37 @@ pub fn run<B: Backend>(
     config: &NodeConfig,
     stop: &AtomicBool,
 ) -> Result<(RunStats, Runtime), NodeError> {
+    run_reporting(backend, runtime, lcm, config, stop, |_| {})
+}
+
+/// [`run`], handing `on_realtime` the report of the real-time settings as soon as they are
+/// applied (realtime pacing), before the first tick: for the process to log what is in force
+/// and warn about what is not.
+pub fn run_reporting<B: Backend>(
+    backend: &mut B,
+    runtime: Runtime,
+    lcm: &lcm::Lcm,
+    config: &NodeConfig,
+    stop: &AtomicBool,
+    on_realtime: impl FnOnce(&RealtimeReport),
+) -> Result<(RunStats, Runtime), NodeError> {
+    let report = match config.pacing {
+        Pacing::Realtime => {
+            let report = realtime::apply(&config.realtime).inspect_err(|_| backend.safe_stop())?;
+            on_realtime(&report);
+            Some(report)
+        }
+        Pacing::Lockstep { .. } => None,
+    };
     let shared = Arc::new(Mutex::new(runtime));
     let now_us = Arc::new(AtomicI64::new(0));
     let drops = Arc::new(Drops::new(config.command_drop));
     let subs = subscribe(lcm, &shared, &now_us, &drops)?;
-    let result = run_loop(backend, &shared, &now_us, &drops, lcm, config, stop);
+    let result =
+        run_loop(backend, &shared, &now_us, &drops, lcm, config, stop).map(|stats| RunStats {
+            realtime: report,
+            ..stats
+        });
     backend.safe_stop();
     for s in subs {
         lcm.unsubscribe(s)?;
@@ -246,6 +286,7 @@ fn run_loop<B: Backend>(
     let mut act = ActuatorCommand::default();
     let mut state = robot_state_t::default();
     let mut truth = sim_truth_t::default();
+    let sleeper = Sleeper::new(config.realtime.absolute_sleep);
     let start = Instant::now();
     let mut next_tick = start;
     let mut last_tick = start;
@@ -319,7 +360,7 @@ fn run_loop<B: Backend>(
             if config.pacing == Pacing::Realtime {
                 let now = Instant::now();
                 if now < next_tick {
-                    sleep_until(next_tick);
+                    sleeper.sleep_until(next_tick);
                 } else if now - next_tick > period {
                     stats.overruns += 1;
                     next_tick = now;
@@ -384,17 +425,4 @@ fn begin_stop(shared: &Mutex<Runtime>, now_us: i64, config: &NodeConfig) -> i64 
         .unwrap_or_else(|p| p.into_inner())
         .latch_estop();
     now_us + config.stop_damping_us.max(0)
-}
-
-/// Sleeps until `t`: the OS sleep for all but the last 100 µs, then a spin, so that ticks start
-/// within a few µs of their time.
-fn sleep_until(t: Instant) {
-    let spin = Duration::from_micros(100);
-    let now = Instant::now();
-    if t > now + spin {
-        std::thread::sleep(t - now - spin);
-    }
-    while Instant::now() < t {
-        std::hint::spin_loop();
-    }
 }

@@ -1,6 +1,7 @@
 //! The servo path allocates nothing after start-up: the runtime with its backend tick by tick,
 //! and the whole node loop (LCM publishing and dispatch included, on the in-process `memq://`
-//! provider) — a longer run allocates exactly as much as a shorter one.
+//! provider), lockstep and realtime (memory locked, absolute-deadline sleeps) — a longer run
+//! allocates exactly as much as a shorter one.
 
 use std::sync::atomic::AtomicBool;
 use std::time::Duration;
@@ -103,6 +104,40 @@ fn the_servo_path_allocates_nothing_after_start_up() {
         long,
         short,
         "400 more control periods allocated {} more times",
+        long as i64 - short as i64
+    );
+
+    // 3. The realtime node loop with its default real-time settings: a 0.4 s run allocates as
+    // often as a 0.2 s run.
+    let run = |duration_us: i64| {
+        let lcm = lcm::Lcm::new(Some("memq://")).unwrap();
+        let mut backend = FakeBackend::new(500, [0.2; 18]);
+        let runtime = Runtime::new(RuntimeConfig::default(), limits()).unwrap();
+        let config = NodeConfig {
+            pacing: Pacing::Realtime,
+            duration_us: Some(duration_us),
+            jitter_samples: 0,
+            ..NodeConfig::default()
+        };
+        let before = alloc_count::allocations();
+        let (stats, _) = node::run(
+            &mut backend,
+            runtime,
+            &lcm,
+            &config,
+            &AtomicBool::new(false),
+        )
+        .unwrap();
+        let used = alloc_count::allocations() - before;
+        assert_eq!(stats.servo_ticks as i64, duration_us / 500);
+        assert!(stats.realtime.is_some_and(|r| r.config.absolute_sleep));
+        used
+    };
+    let (short, long) = (run(200_000), run(400_000));
+    assert_eq!(
+        long,
+        short,
+        "400 more realtime servo ticks allocated {} more times",
         long as i64 - short as i64
     );
 }

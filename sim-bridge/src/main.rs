@@ -16,6 +16,7 @@ use anyhow::{Context, Result};
 use clap::{Parser, ValueEnum};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
+use locoman_robot::realtime::{RealtimeConfig, RealtimeReport};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
 use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig, SnapshotAt};
 
@@ -26,6 +27,7 @@ use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig, Snapsho
     override_usage = "locoman-sim [--lockstep | --realtime] [--duration SECONDS] [--pose POSE]\n                   \
                       [--lcm-url URL] [--config SIM.toml] [--profile PROFILE] [--seed N]\n                   \
                       [--scene SCENE] [--answer-timeout-ms MS] [--drop-commands P]\n                   \
+                      [--rt-priority N] [--cpu N] [--no-mlock]\n                   \
                       [--snapshot-at T FILE.png]\n       \
                       locoman-sim --snapshot FILE.png [--pose POSE] [--scene SCENE] [--config SIM.toml]",
     after_help = "The robot side starts PASSIVE: send estop_t{action = ACTION_ARM} on LOCOMAN_ESTOP \
@@ -70,6 +72,16 @@ struct Args {
     /// by the watchdog, exactly as on the robot
     #[arg(long, value_name = "MS", default_value_t = 100)]
     answer_timeout_ms: u64,
+    /// Realtime: run the servo thread under SCHED_FIFO at priority N (needs CAP_SYS_NICE or
+    /// RLIMIT_RTPRIO ≥ N; when refused, a warning and normal scheduling)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
+    /// Realtime: pin the servo thread to CPU N (0-based)
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
+    /// Realtime: leave memory unlocked (no mlockall, no stack pre-fault)
+    #[arg(long)]
+    no_mlock: bool,
     /// Lose each incoming command with probability P (seeded, reproducible), as a lossy link
     /// would; for robustness runs
     #[arg(long, value_name = "P", default_value_t = 0.0, value_parser = probability, allow_negative_numbers = true)]
@@ -171,6 +183,27 @@ impl Args {
             }
         }
     }
+
+    /// The servo thread's real-time settings (realtime pacing only).
+    fn realtime(&self) -> RealtimeConfig {
+        RealtimeConfig {
+            lock_memory: !self.no_mlock,
+            priority: self.rt_priority,
+            cpu: self.cpu,
+            ..RealtimeConfig::default()
+        }
+    }
+}
+
+/// Logs the servo thread's real-time settings, one line each, and warns about every one the OS
+/// refused (the run goes on without it).
+fn log_realtime(report: &RealtimeReport) {
+    for line in report.to_string().lines() {
+        tracing::info!("real-time {line}");
+    }
+    for warning in report.warnings() {
+        tracing::warn!("{warning}");
+    }
 }
 
 fn load_config(args: &Args, pose: InitialPose) -> Result<SimConfig> {
@@ -241,17 +274,32 @@ fn main() -> Result<()> {
             probability: args.drop_commands,
             seed: 7,
         }),
+        realtime: args.realtime(),
         ..NodeConfig::default()
     };
     tracing::info!(url = lcm.url(), ?pacing, ?pose, "simulating");
     let (stats, runtime, picture) = match &picture {
         None => {
-            let (stats, runtime) = node::run(&mut backend, runtime, &lcm, &node_config, &stop)?;
+            let (stats, runtime) = node::run_reporting(
+                &mut backend,
+                runtime,
+                &lcm,
+                &node_config,
+                &stop,
+                log_realtime,
+            )?;
             (stats, runtime, None)
         }
         Some((at_us, path)) => {
             let mut pictured = SnapshotAt::new(&mut backend, *at_us, path, 960, 720);
-            let (stats, runtime) = node::run(&mut pictured, runtime, &lcm, &node_config, &stop)?;
+            let (stats, runtime) = node::run_reporting(
+                &mut pictured,
+                runtime,
+                &lcm,
+                &node_config,
+                &stop,
+                log_realtime,
+            )?;
             let outcome = match pictured.finish() {
                 Ok(Some(t)) => Ok(format!(
                     "wrote {} at {:.3} s",

@@ -27,6 +27,7 @@ use locoman_hardware::health::describe;
 use locoman_hardware::{open_can, open_go1, HardwareBackend, HardwareConfig, Legs};
 use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
+use locoman_robot::realtime::{RealtimeConfig, RealtimeReport};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
 use locoman_types::locoman::robot_state_t as rs;
 
@@ -64,6 +65,27 @@ struct Args {
     /// Lockstep clock: wall time to wait for the controller's answer to each state
     #[arg(long, value_name = "MS", default_value_t = 100)]
     answer_timeout_ms: u64,
+    /// Realtime: run the servo thread under SCHED_FIFO at priority N (needs CAP_SYS_NICE or
+    /// RLIMIT_RTPRIO ≥ N; when refused, a warning and normal scheduling)
+    #[arg(long, value_name = "N", value_parser = clap::value_parser!(i32).range(1..=99))]
+    rt_priority: Option<i32>,
+    /// Realtime: pin the servo thread to CPU N (0-based)
+    #[arg(long, value_name = "N")]
+    cpu: Option<usize>,
+    /// Realtime: leave memory unlocked (no mlockall, no stack pre-fault)
+    #[arg(long)]
+    no_mlock: bool,
+}
+
+/// Logs the servo thread's real-time settings, one line each, and warns about every one the OS
+/// refused (the run goes on without it).
+fn log_realtime(report: &RealtimeReport) {
+    for line in report.to_string().lines() {
+        tracing::info!("real-time {line}");
+    }
+    for warning in report.warnings() {
+        tracing::warn!("{warning}");
+    }
 }
 
 fn positive_seconds(v: &str) -> Result<f64, String> {
@@ -137,6 +159,12 @@ fn serve<L: Legs>(
     let node_config = NodeConfig {
         pacing,
         duration_us: args.duration.map(|s| (s * 1e6).round() as i64),
+        realtime: RealtimeConfig {
+            lock_memory: !args.no_mlock,
+            priority: args.rt_priority,
+            cpu: args.cpu,
+            ..RealtimeConfig::default()
+        },
         ..NodeConfig::default()
     };
     tracing::info!(url = lcm.url(), ?pacing, legs = %robot.legs().link(), "running");
@@ -147,7 +175,8 @@ fn serve<L: Legs>(
         .go1
         .as_ref()
         .map(|g| g.max_consecutive_lost);
-    let (stats, runtime) = node::run(&mut robot, runtime, &lcm, &node_config, stop)?;
+    let (stats, runtime) =
+        node::run_reporting(&mut robot, runtime, &lcm, &node_config, stop, log_realtime)?;
     println!(
         "ran {:.3} s ({} servo ticks, {} states, {} unanswered, {} overruns); mode at the end {:?}; commands accepted {}, rejected {:?}",
         stats.end_time_us as f64 * 1e-6,
