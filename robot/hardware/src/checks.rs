@@ -1,8 +1,8 @@
 //! Start-up checks: what must hold before any torque is enabled, run by the process before
 //! arming and, alone, by `locoman-robot --dry-run`.
 //!
-//! 1. **Legs answer**: `passive_exchanges` passive exchanges (every gain and target zero),
-//!    every one answered in time.
+//! 1. **Legs answer**: `passive_exchanges` passive exchanges (every gain and target zero)
+//!    answered in time in a row, within three times as many.
 //! 2. **Leg joints** (after the configured sign and offset) within their limits widened by
 //!    `position_margin`, every motor temperature at most `max_motor_temperature`.
 //! 3. **Battery** (Go1): state of charge at least `min_battery_percent`. Only the SOC byte of
@@ -105,21 +105,30 @@ impl<L: Legs, A: locoman_dynamixel::Transport + Send + 'static> HardwareBackend<
         let mut report = CheckReport::default();
         let checks = self.config.checks.clone();
         let legs_name = format!("legs ({})", kind_name(self.legs.kind()));
+        // `n` answered in a row, within 3n exchanges: one frame lost while the link comes up
+        // is no reason to refuse, a link that keeps losing them is.
         let n = checks.passive_exchanges;
-        let answered = (0..n)
-            .filter(|_| self.legs.send(LegCommand::Passive))
-            .count() as u32;
-        report.legs_answered = (answered, n);
+        let (mut sent, mut answered, mut in_a_row) = (0u32, 0u32, 0u32);
+        while in_a_row < n && sent < 3 * n {
+            sent += 1;
+            if self.legs.send(LegCommand::Passive) {
+                answered += 1;
+                in_a_row += 1;
+            } else {
+                in_a_row = 0;
+            }
+        }
+        report.legs_answered = (answered, sent);
         report.lines.push(format!(
-            "{legs_name}, {}: {answered} of {n} passive exchanges answered",
+            "{legs_name}, {}: {answered} of {sent} passive exchanges answered",
             self.legs.link()
         ));
-        if answered < n {
+        if in_a_row < n {
             report.refuse(
                 &legs_name,
                 rs::DEVICE_FAULT_LOST,
                 format!(
-                    "only {answered} of {n} passive exchanges answered ({})",
+                    "only {answered} of {sent} passive exchanges answered, never {n} in a row ({})",
                     self.legs.link()
                 ),
             );

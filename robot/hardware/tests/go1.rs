@@ -283,3 +283,36 @@ fn a_motor_over_temperature_latches_overheating_on_its_joint() {
         "legs (Go1 UDP): FAULT, motor RR_calf: overheating"
     );
 }
+
+#[test]
+fn the_checks_want_their_exchanges_answered_in_a_row_and_forgive_one_lost_at_the_start() {
+    // One reply lost as the link comes up: 20 in a row after it, 20 of 21.
+    let (mut b, _, faults) = go1_backend("");
+    faults.drop_next.store(1, Ordering::Relaxed);
+    let report = b.run_checks(&limits());
+    assert!(report.passed(), "{report}");
+    assert_eq!(report.legs_answered, (20, 21));
+
+    // A link that keeps losing frames (another drop queued as soon as one is used): never 20
+    // in a row within the 60 exchanges allowed.
+    let (mut b, _, faults) = go1_backend("");
+    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let dropper = {
+        let (faults, stop) = (faults.clone(), stop.clone());
+        std::thread::spawn(move || {
+            while !stop.load(Ordering::Relaxed) {
+                if faults.drop_next.load(Ordering::Relaxed) == 0 {
+                    faults.drop_next.store(1, Ordering::Relaxed);
+                }
+                std::thread::yield_now();
+            }
+        })
+    };
+    let report = b.run_checks(&limits());
+    stop.store(true, Ordering::Relaxed);
+    dropper.join().unwrap();
+    assert!(!report.passed());
+    let text = report.to_string();
+    assert!(text.contains("never 20 in a row"), "{text}");
+    assert_eq!(report.legs_answered.1, 60);
+}
