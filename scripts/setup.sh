@@ -2,7 +2,8 @@
 # Installs what the project needs and is missing; quick when nothing is missing.
 #   - Debian/Ubuntu packages (apt): libclang for bindgen, glib for liblcm, a JDK for the lcm-spy jar,
 #     EGL with Mesa's software driver for headless MuJoCo pictures (locoman-sim --snapshot),
-#     iproute2/util-linux for the private network namespaces the tests use.
+#     iproute2/util-linux for the private network namespaces the tests use, systemd-analyze
+#     for the check of the package's service units.
 #   - .venv/ with the pinned Python wheels: lcm (C library, lcm-gen, lcm-spy), mujoco, dynamixel-sdk.
 #   - .deps/mujoco/lib: the link folder mujoco-rs wants (libmujoco.so + libmujoco.so.<version>).
 # Safe to run any number of times. Set LOCOMAN_SKIP_APT=1 to skip the apt step.
@@ -29,6 +30,8 @@ fi
 # --- system packages --------------------------------------------------------------------------
 apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv libegl1 libgl1-mesa-dri fonts-dejavu-core)
 command -v javac >/dev/null 2>&1 || apt_packages+=(default-jdk-headless)
+# systemd-analyze, for the check of the package's units (deploy/tests); no service is started.
+command -v systemd-analyze >/dev/null 2>&1 || apt_packages+=(systemd)
 command -v cc >/dev/null 2>&1 || apt_packages+=(build-essential)
 
 missing=()
