@@ -23,14 +23,19 @@ usage() {
 Options:
   --arch x86_64|aarch64|all   what to build (default: all)
   --build-only                build and stage, make no .deb (used by scripts/test-aarch64.sh)
+  --profile test              x86_64 only: package the workspace's test-profile binaries (what
+                              scripts/test.sh has built already; optimized, stripped here) into
+                              <target dir>/deb-test/, for the deploy test; not for robots
   -h, --help                  this text
 EOF
 }
 
 arch=all
 build_only=0
+profile=release
 while [ $# -gt 0 ]; do
   case "$1" in
+    --profile) [ $# -ge 2 ] || die "--profile needs a value"; profile="$2"; shift ;;
     --arch) [ $# -ge 2 ] || die "--arch needs a value"; arch="$2"; shift ;;
     --arch=*) arch="${1#--arch=}" ;;
     --build-only) build_only=1 ;;
@@ -45,6 +50,11 @@ case "$arch" in
   *) die "--arch must be x86_64, aarch64 or all, not '$arch'" ;;
 esac
 [ "$(uname -m)" = x86_64 ] || die "this script builds on an x86_64 Debian host"
+case "$profile" in
+  release) ;;
+  test) [ "${arches[*]}" = x86_64 ] || die "--profile test packages x86_64 only (--arch x86_64)" ;;
+  *) die "--profile must be release or test, not '$profile'" ;;
+esac
 
 # The packaged crates; deploy/Cargo.toml lists what goes where.
 crates=(-p locoman-hardware -p locoman-controller -p locoman-operator -p locoman-report -p locoman-doctor)
@@ -149,11 +159,27 @@ package() {
     ensure_libs_cross
     (cross_env && cargo build --release --locked --target "$triple" "${crates[@]}")
     lcm_lib="$lcm_cross/lib"
+  elif [ "$profile" = test ]; then
+    cargo build --profile test --locked "${crates[@]}"
+    lcm_lib="$site/lib"
   else
     cargo build --release --locked --target "$triple" "${crates[@]}"
     lcm_lib="$site/lib"
   fi
-  local rel="$target_dir/$triple/release"
+  local rel="$target_dir/$triple/release" deb_target_dir="$target_dir" deb_out="$target_dir/deb"
+  if [ "$profile" = test ]; then
+    # Copies of the test-profile binaries, stripped, where cargo-deb looks when its target
+    # directory is deb-test/: the originals stay as the tests use them.
+    deb_target_dir="$target_dir/deb-test"
+    deb_out="$deb_target_dir"
+    rel="$deb_target_dir/$triple/release"
+    mkdir -p "$rel"
+    local t
+    for t in "${binaries[@]}"; do
+      cp -f "$target_dir/debug/$t" "$rel/$t"
+      strip "$rel/$t"
+    done
+  fi
   # The packaged liblcm, the one the binaries were linked against (deploy/README.md).
   local so
   so="$(basename "$(readlink -f "$lcm_lib/liblcm.so")")"
@@ -178,10 +204,10 @@ package() {
   else
     man_pages "$rel" env "LD_LIBRARY_PATH=$lcm_lib"
   fi
-  mkdir -p "$target_dir/deb"
+  mkdir -p "$deb_out"
   local log out
-  log="$("$cargo_deb" -p locoman --target "$triple" --no-build --no-strip --multiarch none \
-    -o "$target_dir/deb/" 2>&1)" || die "cargo-deb failed:"$'\n'"$log"
+  log="$(CARGO_TARGET_DIR="$deb_target_dir" "$cargo_deb" -p locoman --target "$triple" --no-build \
+    --no-strip --multiarch none -o "$deb_out/" 2>&1)" || die "cargo-deb failed:"$'\n'"$log"
   out="$(tail -n 1 <<<"$log")"
   [ -f "$out" ] || die "cargo-deb made no package:"$'\n'"$log"
   debs+=("$out")

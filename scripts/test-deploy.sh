@@ -4,7 +4,9 @@
 # never written), reached over ssh (an sshd inside that root) in a private network namespace,
 # with the hardware emulator standing in for the robot.
 #
-#   scripts/test-deploy.sh [--package FILE.deb]     (root; default: scripts/package.sh --arch x86_64)
+#   scripts/test-deploy.sh [--package FILE.deb | --profile test]
+#     root; default: the release package of scripts/package.sh --arch x86_64; --profile test
+#     packages the test build instead (scripts/test.sh runs it so, after its tests)
 #
 # What it checks: a first deploy installs, keeps the robot's own configuration (the emulator's
 # robot.toml, placed there before, as a robot owner's would be) and says so, starts the robot
@@ -19,12 +21,13 @@ root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 say() { printf '[test-deploy] %s\n' "$*"; }
 fail() { printf '[test-deploy] FAILED: %s\n' "$*" >&2; exit 1; }
 
-package=""
+package="" profile=release
 while [ $# -gt 0 ]; do
   case "$1" in
     --package) package="$2"; shift 2 ;;
+    --profile) profile="$2"; shift 2 ;;
     --inside) shift; break ;;
-    *) echo "usage: scripts/test-deploy.sh [--package FILE.deb]" >&2; exit 2 ;;
+    *) echo "usage: scripts/test-deploy.sh [--package FILE.deb | --profile test]" >&2; exit 2 ;;
   esac
 done
 
@@ -48,12 +51,16 @@ if [ "${LOCOMAN_DEPLOY_INSIDE:-0}" != 1 ]; then
     DEBIAN_FRONTEND=noninteractive apt-get install -y -q --no-install-recommends "${missing[@]}" >/dev/null
   fi
   if [ -z "$package" ]; then
-    "$root/scripts/package.sh" --arch x86_64
-    package=$(ls -1t "$root"/target/deb/locoman_*_amd64.deb | head -n 1)
+    "$root/scripts/package.sh" --arch x86_64 --profile "$profile"
+    out=deb
+    [ "$profile" = release ] || out=deb-test
+    package=$(ls -1t "$root"/target/$out/locoman_*_amd64.deb | head -n 1)
   fi
   [ -f "$package" ] || fail "no package $package"
   package="$(cd "$(dirname "$package")" && pwd)/$(basename "$package")"
-  (cd "$root" && cargo build --profile test --quiet -p locoman-sim --bin locoman-emulator)
+  # The emulator of the test build (scripts/test.sh has built it), else built now.
+  [ -x "$root/target/debug/locoman-emulator" ] ||
+    (cd "$root" && cargo build --profile test --quiet -p locoman-sim --bin locoman-emulator)
   export LOCOMAN_DEPLOY_INSIDE=1 LOCOMAN_DEPLOY_PACKAGE="$package"
   exec unshare -mn --propagation private "${BASH_SOURCE[0]}" --inside
 fi
