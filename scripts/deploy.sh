@@ -96,7 +96,7 @@ start_services() {
     mkdir -p /run/locoman /var/log/locoman
     start-stop-daemon --start --background --make-pidfile --pidfile /run/locoman/locoman-robot.pid \
       --output /var/log/locoman/locoman-robot.log \
-      --exec /usr/bin/locoman-robot -- --config /etc/locoman/robot.toml --lcm-url "$LCM_URL"
+      --exec /usr/bin/locoman-robot -- --config /etc/locoman/robot.toml --rt-priority 80 --lcm-url "$LCM_URL"
     start-stop-daemon --start --background --make-pidfile --pidfile /run/locoman/locoman-controller.pid \
       --output /var/log/locoman/locoman-controller.log \
       --exec /usr/bin/locoman-controller -- --config /etc/locoman/controller.toml --lcm-url "$LCM_URL"

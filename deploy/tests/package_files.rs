@@ -77,7 +77,7 @@ fn the_systemd_units_verify_without_a_word() {
 fn the_robot_unit_restarts_on_failure_within_a_limit_and_may_lock_memory() {
     let text = std::fs::read_to_string(deploy_dir().join("systemd/locoman-robot.service")).unwrap();
     for line in [
-        "ExecStart=/usr/bin/locoman-robot --config /etc/locoman/robot.toml",
+        "ExecStart=/usr/bin/locoman-robot --config /etc/locoman/robot.toml --rt-priority 80",
         "Restart=on-failure",
         "StartLimitIntervalSec=60",
         "StartLimitBurst=5",
