@@ -189,6 +189,13 @@ pub struct ClosedLoop {
     /// [`RobotSide::EmulatedHardware`]: faults the emulator injects, each once the simulation
     /// reaches its time.
     pub hardware_faults: Vec<HardwareFault>,
+    /// [`RobotSide::EmulatedHardware`]: the Go1 reply timeout instead of
+    /// `robot/config/emulator.toml`'s, µs (fault runs on a loaded machine want a margin that no
+    /// MuJoCo step exceeds, so that every lost reply is an injected one).
+    pub go1_reply_timeout_us: Option<u64>,
+    /// The robot side's damping phase after a stop request or a device fault, µs (default the
+    /// node's, 1 s).
+    pub stop_damping_us: i64,
     /// Where to write the log.
     pub log: PathBuf,
 }
@@ -306,6 +313,8 @@ impl ClosedLoop {
             stop_on_fall: false,
             robot_side: RobotSide::Sim,
             hardware_faults: Vec::new(),
+            go1_reply_timeout_us: None,
+            stop_damping_us: NodeConfig::default().stop_damping_us,
             log: log.to_owned(),
         }
     }
@@ -431,6 +440,7 @@ impl ClosedLoop {
                     seed: loss.seed,
                 }
             }),
+            stop_damping_us: self.stop_damping_us,
             ..NodeConfig::default()
         };
         let (mut injected_at_us, mut last_stiff_command_us) = (Vec::new(), None);
@@ -449,7 +459,13 @@ impl ClosedLoop {
                     ..EmulatorOptions::default()
                 })
                 .expect("hardware emulator");
-                let mut robot = open_go1(&emulator_robot_config(&emulator)).expect("locoman-robot");
+                let mut robot_config = emulator_robot_config(&emulator);
+                if let (Some(t), Some(go1)) =
+                    (self.go1_reply_timeout_us, robot_config.legs.go1.as_mut())
+                {
+                    go1.reply_timeout_us = t;
+                }
+                let mut robot = open_go1(&robot_config).expect("locoman-robot");
                 let limits = JointLimits::from_description(&desc).unwrap();
                 let checks = robot.run_checks(&limits);
                 assert!(checks.passed(), "start-up checks refused:\n{checks}");

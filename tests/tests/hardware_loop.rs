@@ -195,6 +195,11 @@ fn fault_run(
     let scenario = format!("[[step]]\nat = 0\nmode = \"stance\"\n[[step]]\nat = {seconds}\n");
     let mut run = hardware_run(port, name, &scenario, seconds);
     run.realtime = realtime;
+    // Every lost reply an injected one: a margin no MuJoCo step on a busy machine exceeds.
+    // (Time is counted in LowCmds, so the detection times in robot time do not change.) The
+    // stop phase is shortened to match: with the link gone each of its ticks waits it out.
+    run.go1_reply_timeout_us = Some(10_000);
+    run.stop_damping_us = 200_000;
     run.sim.initial_pose = InitialPose::Standing;
     run.hardware_faults = faults
         .iter()
@@ -247,8 +252,14 @@ fn transient_go1_link_errors_are_counted_and_reported_and_the_robot_keeps_standi
             (1.0, InjectedFault::Go1DropReplies(1)),
             (1.2, InjectedFault::Go1CorruptReplies(1)),
             (1.4, InjectedFault::Go1WrongLength(1)),
-            // Past the 2 ms reply timeout of robot/config/emulator.toml.
-            (1.6, InjectedFault::Go1DelayReplies { count: 1, us: 5000 }),
+            // Past the 10 ms reply timeout of these runs.
+            (
+                1.6,
+                InjectedFault::Go1DelayReplies {
+                    count: 1,
+                    us: 30_000,
+                },
+            ),
         ],
     );
     let legs = o.devices.unwrap()[LEGS];
@@ -313,9 +324,9 @@ fn a_go1_link_that_goes_silent_is_detected_within_10_frames_and_the_legs_are_dam
     assert_eq!(fault.mode, rs::MODE_ESTOP);
     // The motors (which still hear the robot side) got no position gain after the fault.
     assert!(stiff - at >= 4_500 && stiff - at <= 5_500, "{}", stiff - at);
-    // States went on through the stop phase (1 s), all reporting the fault.
+    // States went on through the stop phase (0.2 s here), all reporting the fault.
     let after: Vec<&rs> = states.iter().filter(|s| s.utime >= fault.utime).collect();
-    assert!(after.len() >= 399, "{} states after the fault", after.len());
+    assert!(after.len() >= 79, "{} states after the fault", after.len());
     assert!(after
         .iter()
         .all(|s| s.device_status[LEGS] == rs::DEVICE_STATUS_FAULT));
@@ -383,7 +394,15 @@ fn a_servo_overload_is_rebooted_once_and_latched_the_second_time() {
     assert_eq!(report.unit, 13);
     // The driver reboots the servo on each hardware error; the robot side latches the second.
     assert_eq!(report.counters[rs::DEVICE_COUNT_RECOVERIES as usize], 2);
-    let degraded = first_with(&states, ARMS, rs::DEVICE_STATUS_DEGRADED, 0).expect("degraded");
+    // (An arm cycle may miss its reply while the run starts on a busy machine: looked for from
+    // the injection on.)
+    let degraded = first_with(
+        &states,
+        ARMS,
+        rs::DEVICE_STATUS_DEGRADED,
+        o.injected_at_us[0],
+    )
+    .expect("degraded");
     let fault = first_with(&states, ARMS, rs::DEVICE_STATUS_FAULT, 0).expect("FAULT state");
     println!(
         "injected at {:?} µs; degraded at {} µs, FAULT at {} µs",

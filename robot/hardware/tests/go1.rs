@@ -6,9 +6,10 @@ mod common;
 
 use std::sync::atomic::Ordering;
 
-use common::{go1_backend, limits, stand_q};
-use locoman_go1::{LowCmd, MODE_SERVO};
+use common::{go1_backend, limits, stand_q, world};
+use locoman_go1::{Faults, LowCmd, LowState, MemoryTransport, ResponderCore, MODE_SERVO};
 use locoman_hardware::health::{describe, DEGRADED_HOLD_CYCLES};
+use locoman_hardware::{Go1Legs, HardwareBackend};
 use locoman_robot::backend::{ActuatorCommand, ActuatorMode, Backend, Sensors};
 use locoman_types::locoman::robot_state_t as rs;
 
@@ -293,26 +294,33 @@ fn the_checks_want_their_exchanges_answered_in_a_row_and_forgive_one_lost_at_the
     assert!(report.passed(), "{report}");
     assert_eq!(report.legs_answered, (20, 21));
 
-    // A link that keeps losing frames (another drop queued as soon as one is used): never 20
-    // in a row within the 60 exchanges allowed.
-    let (mut b, _, faults) = go1_backend("");
-    let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
-    let dropper = {
-        let (faults, stop) = (faults.clone(), stop.clone());
-        std::thread::spawn(move || {
-            while !stop.load(Ordering::Relaxed) {
-                if faults.drop_next.load(Ordering::Relaxed) == 0 {
-                    faults.drop_next.store(1, Ordering::Relaxed);
+    // A link that loses every 8th reply: never 20 in a row within the 60 exchanges allowed.
+    let config = common::config("", false);
+    let w = world();
+    let faults_of_core = std::sync::Arc::new(std::sync::OnceLock::<std::sync::Arc<Faults>>::new());
+    let core = {
+        let (w, faults) = (w.clone(), faults_of_core.clone());
+        let mut n = 0u32;
+        ResponderCore::new(move |cmd: &LowCmd, state: &mut LowState| {
+            n += 1;
+            if n % 8 == 0 {
+                if let Some(f) = faults.get() {
+                    f.drop_next.store(1, Ordering::Relaxed);
                 }
-                std::thread::yield_now();
             }
+            let mut w = w.lock().unwrap();
+            w.commands.push(*cmd);
+            *state = w.state;
         })
     };
+    faults_of_core.set(core.faults.clone()).unwrap();
+    let transport = MemoryTransport::with_peer(16, core.memory_peer());
+    let legs = Go1Legs::new(transport, config.legs.go1.as_ref().unwrap(), 3.0).unwrap();
+    let mut b = HardwareBackend::<_, locoman_dynamixel::SerialTransport>::new(config, legs, None);
     let report = b.run_checks(&limits());
-    stop.store(true, Ordering::Relaxed);
-    dropper.join().unwrap();
     assert!(!report.passed());
     let text = report.to_string();
     assert!(text.contains("never 20 in a row"), "{text}");
-    assert_eq!(report.legs_answered.1, 60);
+    // 7 of every 8 answered.
+    assert_eq!(report.legs_answered, (53, 60));
 }
