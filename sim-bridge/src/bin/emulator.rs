@@ -17,6 +17,14 @@ use clap::{Parser, ValueEnum};
 use locoman_sim::emulator::{EmulatorOptions, HardwareEmulator};
 use locoman_sim::{InitialPose, Profile, Scene, SimConfig};
 
+/// A line on stdout; a closed stdout (a parent that stopped reading) is no reason to fail.
+macro_rules! say {
+    ($($arg:tt)*) => {{
+        use std::io::Write as _;
+        let _ = writeln!(std::io::stdout(), $($arg)*);
+    }};
+}
+
 /// The simulated LocoMan behind the Go1 UDP and Dynamixel wire protocols.
 #[derive(Debug, Parser)]
 #[command(
@@ -156,14 +164,14 @@ fn main() -> Result<()> {
     if let Some(link) = &args.serial_link {
         make_link(link, emu.serial_path())?;
     }
-    println!("Go1 low-level UDP at {}", emu.go1_addr());
+    say!("Go1 low-level UDP at {}", emu.go1_addr());
     match &args.serial_link {
-        Some(link) => println!(
+        Some(link) => say!(
             "Dynamixel bus on {} (linked from {})",
             emu.serial_path(),
             link.display()
         ),
-        None => println!("Dynamixel bus on {}", emu.serial_path()),
+        None => say!("Dynamixel bus on {}", emu.serial_path()),
     }
     while !stop.load(Ordering::Relaxed) && emu.is_running() {
         std::thread::sleep(Duration::from_millis(50));
@@ -172,7 +180,7 @@ fn main() -> Result<()> {
     if let Some(link) = &args.serial_link {
         let _ = std::fs::remove_file(link);
     }
-    println!(
+    say!(
         "simulated {:.3} s: {} steps, {} commands, {} malformed commands, {} replies ({} dropped on purpose), {} truths published ({} failed)",
         stats.sim_time_us as f64 * 1e-6,
         stats.steps,
