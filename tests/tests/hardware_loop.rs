@@ -106,39 +106,51 @@ fn over_the_emulated_hardware_the_robot_stands_up_and_trots_at_0_3_m_s() {
         assert_ne!(d.status, rs::DEVICE_STATUS_FAULT, "{d:?}");
     }
     // Stood up: in stance before the trot (the first state with FSM_STANCE), then the second
-    // stance, after the trot, within the stance sweep's bounds (tests/sweeps.rs).
+    // stance, after the trot, and the trot at 0.3 m/s. Bounds at 2–3× this run's figures
+    // (in brackets), all well inside the sweeps' (tests/sweeps.rs: stance 7 mm, 7 mm, 1.2°,
+    // 1.5°; trot 6 mm/s, 0.045 m/s, 0.14 m/s, 25 mm).
     let t = Timeline::of(&o.log);
     let stood = t.stance_after(0);
     println!("in stance at {:.2} s", stood as f64 * 1e-6);
-    assert!(stood < 3_000_000, "stood up at {stood} µs");
+    // [2.01 s] The stand-up's phases take their time: neither a jump nor a stall.
+    assert!(
+        (1_000_000..3_000_000).contains(&stood),
+        "stood up at {stood} µs"
+    );
     let s = r
         .stance
         .iter()
         .find(|s| s.start_s > 10.0)
         .expect("the stance after the trot");
-    assert!(
-        s.mean_height_error_m.abs() <= 0.007,
-        "{}",
-        s.mean_height_error_m
-    );
-    assert!(
-        s.max_abs_height_error_m <= 0.007,
-        "{}",
-        s.max_abs_height_error_m
-    );
-    assert!(s.max_abs_roll_deg <= 1.2, "{}", s.max_abs_roll_deg);
-    assert!(s.max_abs_pitch_deg <= 1.5, "{}", s.max_abs_pitch_deg);
-    // The trot at 0.3 m/s within the trot sweep's bounds (tests/sweeps.rs).
+    let near = |what: &str, value: f64, bound: f64| {
+        assert!(value.abs() <= bound, "{what}: {value} (bound {bound})");
+    };
+    near("stance mean height error", s.mean_height_error_m, 0.0005); // [−0.1 mm]
+    near("stance max height error", s.max_abs_height_error_m, 0.0006); // [0.2 mm]
+    near("stance max roll", s.max_abs_roll_deg, 1.0); // [0.34°]
+    near("stance max pitch", s.max_abs_pitch_deg, 1.2); // [0.41°]
     let l = r
         .locomotion
         .iter()
         .find(|l| l.command[0] == 0.3)
         .expect("the 0.3 m/s interval");
     assert!(l.end_s - l.window_start_s >= 9.99);
-    assert!(l.mean_forward_velocity_error_mps.abs() <= 0.006);
-    assert!(l.rms_forward_velocity_error_mps <= 0.045);
-    assert!(l.rms_lateral_velocity_error_mps <= 0.14);
-    assert!(l.lateral_drift_m.abs() <= 0.025);
+    near(
+        "trot mean forward error",
+        l.mean_forward_velocity_error_mps,
+        0.0025,
+    ); // [−0.9 mm/s]
+    near(
+        "trot RMS forward error",
+        l.rms_forward_velocity_error_mps,
+        0.03,
+    ); // [0.0118 m/s]
+    near(
+        "trot RMS lateral error",
+        l.rms_lateral_velocity_error_mps,
+        0.14,
+    ); // [0.0686 m/s]
+    near("trot lateral drift", l.lateral_drift_m, 0.025); // [−16 mm]
     assert_log_complete(&o, &states(&o.log));
 }
 
@@ -322,8 +334,10 @@ fn a_go1_link_that_goes_silent_is_detected_within_10_frames_and_the_legs_are_dam
     );
     assert_ne!(fault.fault_flags & rs::FAULT_DEVICE, 0);
     assert_eq!(fault.mode, rs::MODE_ESTOP);
-    // The motors (which still hear the robot side) got no position gain after the fault.
-    assert!(stiff - at >= 4_500 && stiff - at <= 5_500, "{}", stiff - at);
+    // The motors (which still hear the robot side) got no position gain after the fault. The
+    // injection lands on the reply of the step that reached `at` or of the next one (the
+    // injector and the physics thread race for it): measured 4.0 and 4.5 ms.
+    assert!(stiff - at >= 4_000 && stiff - at <= 5_500, "{}", stiff - at);
     // States went on through the stop phase (0.2 s here), all reporting the fault.
     let after: Vec<&rs> = states.iter().filter(|s| s.utime >= fault.utime).collect();
     assert!(after.len() >= 79, "{} states after the fault", after.len());
@@ -394,15 +408,17 @@ fn a_servo_overload_is_rebooted_once_and_latched_the_second_time() {
     assert_eq!(report.unit, 13);
     // The driver reboots the servo on each hardware error; the robot side latches the second.
     assert_eq!(report.counters[rs::DEVICE_COUNT_RECOVERIES as usize], 2);
-    // (An arm cycle may miss its reply while the run starts on a busy machine: looked for from
-    // the injection on.)
-    let degraded = first_with(
-        &states,
-        ARMS,
-        rs::DEVICE_STATUS_DEGRADED,
-        o.injected_at_us[0],
-    )
-    .expect("degraded");
+    // (An arm cycle may miss its reply now and then on a busy machine, which is DEGRADED too:
+    // the overload's own report is looked for.)
+    let degraded = states
+        .iter()
+        .find(|s| {
+            s.utime >= o.injected_at_us[0]
+                && s.device_status[ARMS] == rs::DEVICE_STATUS_DEGRADED
+                && s.device_fault[ARMS] == rs::DEVICE_FAULT_OVERLOAD
+                && s.device_unit[ARMS] == 13
+        })
+        .expect("degraded by the overload");
     let fault = first_with(&states, ARMS, rs::DEVICE_STATUS_FAULT, 0).expect("FAULT state");
     println!(
         "injected at {:?} µs; degraded at {} µs, FAULT at {} µs",

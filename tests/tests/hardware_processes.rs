@@ -256,7 +256,7 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
 
     // The start-up checks' report, then the run's summary.
     assert!(out.contains("legs (Go1 UDP)"), "{out}");
-    // Standing from 3 s to 5 s (the stand-up takes about 2 s): trunk 0.28 m within 1.5 cm.
+    // Standing from 3 s to 5 s (the stand-up takes about 2 s).
     let hold: Vec<f64> = truth
         .iter()
         .filter(|t| (3_000_000..=5_000_000).contains(&t.utime))
@@ -267,7 +267,8 @@ fn emulator_robot_and_controller_processes_stand_the_robot_and_stop_cleanly() {
         .iter()
         .fold((f64::MAX, f64::MIN), |(a, b), &z| (a.min(z), b.max(z)));
     println!("trunk height 3–5 s: {lo:.4}..{hi:.4} m");
-    assert!(lo > 0.265 && hi < 0.295, "trunk height {lo}..{hi} m");
+    // Measured 0.2798..0.2800 m: within 1 mm of the nominal 0.28 m.
+    assert!(lo > 0.279 && hi < 0.281, "trunk height {lo}..{hi} m");
     // Armed while standing; the stop shows as an e-stop, every device healthy.
     let armed = robot_states
         .iter()

@@ -13,6 +13,7 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use anyhow::{Context as _, Result};
 use clap::Parser;
+use locoman_operator::watch::mode_name;
 use locoman_types::channels;
 use locoman_types::locoman::{estop_t, robot_state_t};
 
@@ -111,15 +112,5 @@ fn run(args: &Args) -> Result<Option<i8>> {
         if Instant::now() >= deadline {
             return Ok(None);
         }
-    }
-}
-
-fn mode_name(mode: i8) -> &'static str {
-    match mode {
-        robot_state_t::MODE_PASSIVE => "PASSIVE",
-        robot_state_t::MODE_ARMED => "ARMED",
-        robot_state_t::MODE_DAMPING => "DAMPING",
-        robot_state_t::MODE_ESTOP => "ESTOP",
-        _ => "unknown",
     }
 }
