@@ -160,7 +160,9 @@ package() {
     (cross_env && cargo build --release --locked --target "$triple" "${crates[@]}")
     lcm_lib="$lcm_cross/lib"
   elif [ "$profile" = test ]; then
-    cargo build --profile test --locked "${crates[@]}"
+    # The binaries the tests ran: `cargo test --workspace` builds them (a no-op after
+    # scripts/test.sh). A `cargo build -p …` would unify features differently and relink them.
+    cargo test --workspace --no-run --locked --quiet
     lcm_lib="$site/lib"
   else
     cargo build --release --locked --target "$triple" "${crates[@]}"

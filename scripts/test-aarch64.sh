@@ -10,8 +10,8 @@
 #      locoman-controller holding stance; the aarch64 locoman-watch checks that the robot side
 #      is armed by the controller and every state answered, locoman-estop latches an e-stop,
 #      and all three stop with status 0.
-# Builds what is missing first (scripts/package.sh --arch aarch64 --build-only; locoman-sim
-# for the emulator). Usage: scripts/test-aarch64.sh [--skip-loop]
+# Builds what is missing first (scripts/package.sh --arch aarch64 --build-only; the native test
+# build for the emulator). Usage: scripts/test-aarch64.sh [--skip-loop]
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -105,12 +105,16 @@ for b in "${binaries[@]}"; do
 done
 
 say "2. codec tests under qemu"
-(cross_env && cargo test --locked --quiet --target aarch64-unknown-linux-gnu -p lcm-codec -p locoman-types)
+# Optimized as the packaged binaries are, with the package build's settings (scripts/package.sh),
+# so that the tests reuse the crates it compiled.
+(cross_env && CARGO_PROFILE_RELEASE_DEBUG=false CARGO_PROFILE_RELEASE_STRIP=symbols \
+  cargo test --release --locked --quiet --target aarch64-unknown-linux-gnu -p lcm-codec -p locoman-types)
 
 if [ "$skip_loop" = 0 ]; then
   say "3. closed loop: x86_64 emulator, aarch64 robot side and controller"
-  # The emulator (MuJoCo) is the host's; the native build of run-sim.sh and the tests.
-  cargo build --release --locked --quiet -p locoman-sim --bin locoman-emulator
-  CARGO_NET_OFFLINE=true scripts/netns.sh "$0" --loop-in-netns "$target_dir/release/locoman-emulator"
+  # The emulator (MuJoCo) is the host's: the one of the native test build (a no-op after
+  # scripts/test.sh, which runs this suite after its tests).
+  cargo test --workspace --no-run --locked --quiet
+  CARGO_NET_OFFLINE=true scripts/netns.sh "$0" --loop-in-netns "$target_dir/debug/locoman-emulator"
 fi
 say "all passed in $(( $(date +%s) - start )) s"

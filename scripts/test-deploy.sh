@@ -58,9 +58,9 @@ if [ "${LOCOMAN_DEPLOY_INSIDE:-0}" != 1 ]; then
   fi
   [ -f "$package" ] || fail "no package $package"
   package="$(cd "$(dirname "$package")" && pwd)/$(basename "$package")"
-  # The emulator of the test build (scripts/test.sh has built it), else built now.
-  [ -x "$root/target/debug/locoman-emulator" ] ||
-    (cd "$root" && cargo build --profile test --quiet -p locoman-sim --bin locoman-emulator)
+  # The emulator of the test build (a no-op after scripts/test.sh, which runs this test after
+  # its own).
+  (cd "$root" && cargo test --workspace --no-run --locked --quiet)
   export LOCOMAN_DEPLOY_INSIDE=1 LOCOMAN_DEPLOY_PACKAGE="$package"
   exec unshare -mn --propagation private "${BASH_SOURCE[0]}" --inside
 fi

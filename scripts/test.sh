@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs every test of the project.
-#   scripts/test.sh              everything: formatting, clippy, all tests
+#   scripts/test.sh              everything: formatting, clippy, all tests, the deployment suites
 #   scripts/test.sh -- ARGS      extra arguments for `cargo test` (e.g. a test name filter)
 # Tests run optimized (the workspace's test profile) inside a private network namespace with
 # multicast on loopback (scripts/netns.sh), so LCM traffic never leaves the machine.
-# LOCOMAN_SKIP_LINT=1 skips the formatting and clippy checks.
+# LOCOMAN_SKIP_LINT=1 skips the formatting and clippy checks; LOCOMAN_SKIP_DEPLOY=1 the
+# deployment suites (scripts/test-aarch64.sh, scripts/test-deploy.sh), as a filter does.
 set -euo pipefail
 
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
@@ -37,6 +38,16 @@ if [ "${#extra[@]}" -eq 0 ]; then
   # Benchmarks as smoke tests: their equal-work checks and a short run, no timing claims.
   step "benchmark smoke runs (private network namespace)"
   CARGO_NET_OFFLINE=true scripts/netns.sh cargo test --workspace --benches --quiet
+fi
+
+if [ "${#extra[@]}" -eq 0 ] && [ "${LOCOMAN_SKIP_DEPLOY:-0}" != "1" ]; then
+  # The deployment: the arm64 package's binaries under qemu, and deploy/upgrade/rollback over
+  # ssh into an overlay of this machine with the emulator as the robot (root; it says SKIPPED
+  # otherwise). Both reuse the builds above; the first run fetches the cross toolchain.
+  step "the aarch64 build under qemu (scripts/test-aarch64.sh)"
+  scripts/test-aarch64.sh
+  step "deploy, upgrade and roll back (scripts/test-deploy.sh --profile test)"
+  scripts/test-deploy.sh --profile test
 fi
 
 # Tests that need what this machine may lack say so: their SKIPPED lines, shown here (a
