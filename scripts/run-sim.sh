@@ -13,9 +13,17 @@
 #   scripts/run-sim.sh --snapshot-at T      a picture of the robot at T s into DIR/snapshot.png
 #                                           (default: the scenario's `snapshot_at`, else none)
 #   scripts/run-sim.sh --out DIR            where to write (default: target/run-sim/<date-time>)
+#   scripts/run-sim.sh --video-fps N        the video's frame rate (default 30)
+#   scripts/run-sim.sh --video-size WxH     its frame size (default 640x360)
+#   scripts/run-sim.sh --video-from T --video-to T
+#                                           only that part of the run, s of sim time (default:
+#                                           all of it)
+#   scripts/run-sim.sh --no-video           no video
 # Sets up and builds what is missing first. Writes DIR/run.lcmlog (every message of the run, in
 # the official LCM log format: lcm-logplayer and lcm-spy read it), DIR/summary.md and
-# DIR/summary.json (the metrics), and the plots DIR/*.png.
+# DIR/summary.json (the metrics), the plots DIR/*.png, and DIR/video.mp4 (rendered from the log
+# by locoman-replay: a camera following the trunk, sim time and controller mode overlaid; its
+# frames' times and the trunk's pixel in DIR/video.json).
 set -euo pipefail
 root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$root"
@@ -28,6 +36,8 @@ seed=1
 scene=""
 snapshot_at=""
 out=""
+video=1
+video_args=()
 while [ "$#" -gt 0 ]; do
   case "$1" in
     --realtime) pacing=--realtime ;;
@@ -39,6 +49,11 @@ while [ "$#" -gt 0 ]; do
     --scene) scene="$2"; shift ;;
     --snapshot-at) snapshot_at="$2"; shift ;;
     --out) out="$2"; shift ;;
+    --video-fps) video_args+=(--fps "$2"); shift ;;
+    --video-size) video_args+=(--size "$2"); shift ;;
+    --video-from) video_args+=(--from "$2"); shift ;;
+    --video-to) video_args+=(--to "$2"); shift ;;
+    --no-video) video=0 ;;
     -h|--help) awk 'NR > 1 && !/^#/ { exit } NR > 1 { sub(/^# ?/, ""); print }' "$0"; exit 0 ;;
     *) echo "run-sim: unknown argument $1 (try --help)" >&2; exit 2 ;;
   esac
@@ -134,4 +149,12 @@ done
 wall_ms=$(( ($(date +%s%N) - start) / 1000000 ))
 echo "[run-sim] simulated $duration s in $((wall_ms / 1000)).$(printf %03d $((wall_ms % 1000))) s of wall time"
 target/release/locoman-report "$out/run.lcmlog" --out "$out" --title "$(basename "$scenario" .toml)"
-echo "[run-sim] done: $out (summary.md, *.png, run.lcmlog${snapshot_at:+, snapshot.png})"
+made="summary.md, *.png, run.lcmlog${snapshot_at:+, snapshot.png}"
+if [ "$video" = 1 ]; then
+  video_start=$(date +%s%N)
+  target/release/locoman-replay "$out/run.lcmlog" --out "$out/video.mp4" "${video_args[@]}"
+  video_ms=$(( ($(date +%s%N) - video_start) / 1000000 ))
+  echo "[run-sim] the video took $((video_ms / 1000)).$(printf %03d $((video_ms % 1000))) s of wall time (the run $((wall_ms / 1000)).$(printf %03d $((wall_ms % 1000))) s)"
+  made="$made, video.mp4"
+fi
+echo "[run-sim] done: $out ($made)"

@@ -29,6 +29,9 @@ fi
 
 # --- system packages --------------------------------------------------------------------------
 apt_packages=(libclang-dev libglib2.0-0 pkg-config iproute2 util-linux python3-venv libegl1 libgl1-mesa-dri fonts-dejavu-core)
+# The run videos' encoder (locoman-replay pipes frames to ffmpeg), and a virtual display for the
+# viewer's test (locoman-sim --viewer under Xvfb; xauth for xvfb-run).
+apt_packages+=(ffmpeg xvfb xauth)
 command -v javac >/dev/null 2>&1 || apt_packages+=(default-jdk-headless)
 # systemd-analyze, for the check of the package's units (deploy/tests); no service is started.
 command -v systemd-analyze >/dev/null 2>&1 || apt_packages+=(systemd)

@@ -72,9 +72,12 @@ pub mod gripper;
 pub mod model;
 pub mod noise;
 pub mod randomize;
+pub mod replay;
 pub mod scene;
 pub mod sensors;
 pub mod snapshot;
+pub mod video;
+pub mod viewer;
 
 pub use backend::MujocoBackend;
 pub use config::{

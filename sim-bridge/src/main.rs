@@ -8,7 +8,7 @@
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
 use std::time::Duration;
 
@@ -18,6 +18,7 @@ use locoman_robot::limits::JointLimits;
 use locoman_robot::node::{self, NodeConfig, Pacing};
 use locoman_robot::realtime::{RealtimeConfig, RealtimeReport};
 use locoman_robot::runtime::{Runtime, RuntimeConfig};
+use locoman_sim::viewer::{ViewerControl, Window};
 use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig, SnapshotAt};
 
 /// The robot-side runtime with MuJoCo as its backend, on the real robot's LCM channels.
@@ -28,7 +29,7 @@ use locoman_sim::{InitialPose, MujocoBackend, Profile, Scene, SimConfig, Snapsho
                       [--lcm-url URL] [--config SIM.toml] [--profile PROFILE] [--seed N]\n                   \
                       [--scene SCENE] [--answer-timeout-ms MS] [--drop-commands P]\n                   \
                       [--rt-priority N] [--cpu N] [--no-mlock]\n                   \
-                      [--snapshot-at T FILE.png]\n       \
+                      [--snapshot-at T FILE.png] [--viewer]\n       \
                       locoman-sim --snapshot FILE.png [--pose POSE] [--scene SCENE] [--config SIM.toml]",
     after_help = "The robot side starts PASSIVE: send estop_t{action = ACTION_ARM} on LOCOMAN_ESTOP \
                   once commands are flowing (see robot/src/runtime.rs for the modes). SIGINT or \
@@ -94,6 +95,11 @@ struct Args {
     /// picture that cannot be rendered, makes the exit status 1 at the end
     #[arg(long, num_args = 2, value_names = ["T", "FILE.png"], conflicts_with = "snapshot")]
     snapshot_at: Option<Vec<String>>,
+    /// Show the simulation in the interactive MuJoCo viewer (needs a display): mouse to orbit,
+    /// pan and zoom, X for the panel (contact points and forces, frames), a pause switch; closing
+    /// the window stops the run as SIGINT does. The frame rate is logged and printed at the end
+    #[arg(long, conflicts_with_all = ["snapshot", "snapshot_at"])]
+    viewer: bool,
 }
 
 /// `--snapshot-at T FILE.png`: the time, µs, and the file.
@@ -279,6 +285,46 @@ fn main() -> Result<()> {
     };
     tracing::info!(url = lcm.url(), ?pacing, ?pose, "simulating");
     let (stats, runtime, picture) = match &picture {
+        None if args.viewer => {
+            let control = Arc::new(ViewerControl {
+                stop: Arc::clone(&stop),
+                ..ViewerControl::default()
+            });
+            let window = Window::open(&backend, &control)?;
+            let mut viewed = window.link(&mut backend, &control);
+            let (run, drawn) = std::thread::scope(|scope| {
+                let (node_config, stop, control) = (&node_config, &*stop, &*control);
+                // The LCM instance moves to the simulation's thread (it is not shared).
+                let sim = scope.spawn(move || {
+                    let run = node::run_reporting(
+                        &mut viewed,
+                        runtime,
+                        &lcm,
+                        node_config,
+                        stop,
+                        log_realtime,
+                    );
+                    control.finished.store(true, Ordering::Relaxed);
+                    run
+                });
+                let drawn = window.run(control);
+                if drawn.is_err() {
+                    // No window any more: the run stops as on SIGINT.
+                    stop.store(true, Ordering::Relaxed);
+                }
+                (sim.join(), drawn)
+            });
+            let (stats, runtime) =
+                run.map_err(|_| anyhow::anyhow!("the simulation thread panicked"))??;
+            let drawn = drawn?;
+            println!(
+                "viewer: {} frames in {:.1} s ({:.1} frames/s)",
+                drawn.frames,
+                drawn.wall.as_secs_f64(),
+                drawn.fps()
+            );
+            (stats, runtime, None)
+        }
         None => {
             let (stats, runtime) = node::run_reporting(
                 &mut backend,

@@ -46,35 +46,11 @@ pub fn snapshot(
     }
     // A copy of the model with an offscreen buffer of the picture's size and colours by part,
     // and a copy of the state: the backend itself is not touched.
-    let mut model = backend.model().clone();
+    let mut model = coloured_model(backend);
     let global = &mut model.vis_mut().global;
     global.offwidth = i32::try_from(width).unwrap_or(i32::MAX);
     global.offheight = i32::try_from(height).unwrap_or(i32::MAX);
-    let trunk = backend.index().trunk_body;
-    let feet = backend.index().foot_geoms;
     let floor = backend.index().floor_geom;
-    let colours: Vec<[f32; 4]> = (0..model.ffi().ngeom as usize)
-        .map(|g| {
-            let body = model.geom_bodyid()[g] as usize;
-            let name = model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or("");
-            if g == floor {
-                FLOOR_RGBA
-            } else if body == 0 {
-                TABLE_RGBA
-            } else if !backend.index().is_robot_body(&model, body) {
-                OBJECT_RGBA
-            } else if feet.contains(&g) {
-                FOOT_RGBA
-            } else if body == trunk {
-                TRUNK_RGBA
-            } else if name.contains("arm") || name.contains("finger") {
-                ARM_RGBA
-            } else {
-                LEG_RGBA
-            }
-        })
-        .collect();
-    model.geom_rgba_mut().copy_from_slice(&colours);
 
     let mut data = MjData::new(&model);
     let src = backend.data();
@@ -116,6 +92,38 @@ pub fn snapshot(
     renderer
         .save_rgb(path)
         .map_err(|e| render_err(&format!("cannot write {}", path.display()), &e))
+}
+
+/// A copy of `backend`'s model with its geoms coloured by part (trunk, legs, feet, arms, the
+/// floor, the table, the scene's objects), so that pictures read without meshes.
+pub(crate) fn coloured_model(backend: &MujocoBackend) -> MjModel {
+    let mut model = backend.model().clone();
+    let trunk = backend.index().trunk_body;
+    let feet = backend.index().foot_geoms;
+    let floor = backend.index().floor_geom;
+    let colours: Vec<[f32; 4]> = (0..model.ffi().ngeom as usize)
+        .map(|g| {
+            let body = model.geom_bodyid()[g] as usize;
+            let name = model.id_to_name(MjtObjBase::mjOBJ_BODY, body).unwrap_or("");
+            if g == floor {
+                FLOOR_RGBA
+            } else if body == 0 {
+                TABLE_RGBA
+            } else if !backend.index().is_robot_body(&model, body) {
+                OBJECT_RGBA
+            } else if feet.contains(&g) {
+                FOOT_RGBA
+            } else if body == trunk {
+                TRUNK_RGBA
+            } else if name.contains("arm") || name.contains("finger") {
+                ARM_RGBA
+            } else {
+                LEG_RGBA
+            }
+        })
+        .collect();
+    model.geom_rgba_mut().copy_from_slice(&colours);
+    model
 }
 
 /// A [`MujocoBackend`] that writes one [`snapshot`] when its time first reaches `at_us`, on
