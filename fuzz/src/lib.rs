@@ -135,6 +135,8 @@ pub fn targets() -> Vec<Target> {
         target::<l::wbic_debug_t>("wbic_debug"),
         target::<l::estop_t>("estop"),
         target::<l::sim_truth_t>("sim_truth"),
+        target::<l::param_request_t>("param_request"),
+        target::<l::param_response_t>("param_response"),
         target::<torture::all_t>("torture_all"),
         target::<torture::inner_t>("torture_inner"),
         target::<torture::node_t>("torture_node"),

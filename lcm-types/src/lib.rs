@@ -40,9 +40,13 @@ pub mod channels {
     pub const ESTOP: &str = "LOCOMAN_ESTOP";
     /// `sim_truth_t`, sim-bridge → any (never read by the controller).
     pub const SIM_TRUTH: &str = "LOCOMAN_SIM_TRUTH";
+    /// `param_request_t`, any client (locoman-param) → controller.
+    pub const PARAM_REQUEST: &str = "LOCOMAN_PARAM_REQUEST";
+    /// `param_response_t`, controller → any: every answer, and the record of every change.
+    pub const PARAM_RESPONSE: &str = "LOCOMAN_PARAM_RESPONSE";
 
     /// Every channel with the LCM type it carries.
-    pub const ALL: [(&str, &str); 8] = [
+    pub const ALL: [(&str, &str); 10] = [
         (STATE, "locoman.robot_state_t"),
         (COMMAND, "locoman.joint_command_t"),
         (USER, "locoman.user_command_t"),
@@ -51,6 +55,8 @@ pub mod channels {
         (WBIC, "locoman.wbic_debug_t"),
         (ESTOP, "locoman.estop_t"),
         (SIM_TRUTH, "locoman.sim_truth_t"),
+        (PARAM_REQUEST, "locoman.param_request_t"),
+        (PARAM_RESPONSE, "locoman.param_response_t"),
     ];
 }
 

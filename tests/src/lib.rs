@@ -153,6 +153,8 @@ pub fn registry() -> Vec<TypeEntry> {
         entry::<l::wbic_debug_t>(),
         entry::<l::estop_t>(),
         entry::<l::sim_truth_t>(),
+        entry::<l::param_request_t>(),
+        entry::<l::param_response_t>(),
         entry::<torture::all_t>(),
         entry::<torture::inner_t>(),
         entry::<torture::node_t>(),

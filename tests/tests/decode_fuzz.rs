@@ -487,6 +487,8 @@ fuzz_tests! {
     fuzz_wbic_debug => l::wbic_debug_t,
     fuzz_estop => l::estop_t,
     fuzz_sim_truth => l::sim_truth_t,
+    fuzz_param_request => l::param_request_t,
+    fuzz_param_response => l::param_response_t,
     fuzz_torture_all => torture::all_t,
     fuzz_torture_inner => torture::inner_t,
     fuzz_torture_node => torture::node_t,
