@@ -18,7 +18,7 @@
 
 use std::path::{Path, PathBuf};
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::estimation::EstimatorConfig;
 use crate::gait::{CommandConfig, GaitConfig};
@@ -59,7 +59,7 @@ pub enum ConfigError {
 }
 
 /// The whole file.
-#[derive(Debug, Clone, Default, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ControllerConfig {
     pub fsm: FsmConfig,
@@ -74,7 +74,7 @@ pub struct ControllerConfig {
 }
 
 /// The state machine: stand-up, transitions and safety checks.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct FsmConfig {
     /// Duration of the joint-space stand-up from any pose to the stand pose, s. Default 1.5.
@@ -135,7 +135,7 @@ impl Default for FsmConfig {
 
 /// Limits on what the operator may ask (DESIGN §6, real robot). Requests beyond them are
 /// refused, not clipped, and the refusal is reported on LOCOMAN_STATUS.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct OperatorConfig {
     /// Largest |torso offset| from the nominal stance pose: x, y, z (m), roll, pitch, yaw (rad).

@@ -6,7 +6,10 @@
 //! the other states of the state machine, one file each ([`modes`]; the stand-up starts with
 //! [`modes::righting`] when the trunk is not upright), the trot ([`gait`]) and the whole-body
 //! impulse controller ([`wbic`]). Operator input is checked by [`user`]; [`process`] is the
-//! LCM loop around it, and [`config`] its one TOML file. Every answer is numbered by an [`Answerer`]; the passive
+//! LCM loop around it, and [`config`] its one TOML file, whose numeric keys [`params`] reads
+//! and changes while the controller runs (over LCM, from `locoman-param`; a change is
+//! validated as the file is, handed over between two ticks by [`Controller::retune`], and
+//! recorded on the bus so that a log replays it). Every answer is numbered by an [`Answerer`]; the passive
 //! behaviour is [`passive_command`] (no torque, robot-side damping).
 //!
 //! ```
@@ -28,6 +31,7 @@ pub mod gait;
 pub mod kinematics;
 pub mod load_centre;
 pub mod modes;
+pub mod params;
 pub mod process;
 mod range;
 pub mod reach;

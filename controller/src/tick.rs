@@ -22,7 +22,7 @@ use crate::modes::{
 };
 use crate::reach::Reach;
 use crate::user::{validate_user, UserInput};
-use crate::wbic::{QpStatus, Wbic, WbicError, WbicInput, MAX_TASKS};
+use crate::wbic::{QpStatus, Wbic, WbicConfig, WbicError, WbicInput, MAX_TASKS};
 use crate::Answerer;
 
 /// Nominal control period, s (when two states carry the same or implausible timestamps).
@@ -56,7 +56,15 @@ pub struct Outputs {
 /// The controller.
 #[derive(Debug)]
 pub struct Controller {
+    /// The configuration the tick reads: [`Self::in_force`] with the WBIC gains part-way
+    /// through a ramp after a change.
     cfg: ControllerConfig,
+    /// The configuration in force (as last set: [`Self::retune`]).
+    in_force: ControllerConfig,
+    /// The WBIC gains a change ramps from, and the time since the change, s.
+    gain_ramp: Option<(WbicConfig, f64)>,
+    /// Ticks run so far.
+    ticks: u64,
     legs: LegKinematics,
     estimators: Estimators,
     contact: ContactEstimator,
@@ -173,8 +181,59 @@ impl Controller {
             roll: [Vector3::zeros(); 4],
             touch_down: [None; 4],
             reach: Reach::new(desc)?,
+            in_force: cfg.clone(),
+            gain_ramp: None,
+            ticks: 0,
             cfg,
         })
+    }
+
+    /// The configuration in force: the one given at the start with every change since
+    /// ([`Self::retune`]).
+    pub fn config(&self) -> &ControllerConfig {
+        &self.in_force
+    }
+
+    /// Ticks run so far: the number of the next tick, counted from 0.
+    pub fn ticks(&self) -> u64 {
+        self.ticks
+    }
+
+    /// Takes `cfg` as the configuration in force from the next tick on; call it between two
+    /// ticks. It must differ from the one in force only in keys that may change while running
+    /// ([`crate::params::is_live`], which says how each takes effect): the WBIC gains ramp
+    /// from those in force to the new ones over `fsm.blend_time` (so that no joint torque
+    /// steps), the Kalman filter takes the new noises, the modes read the gait and operator
+    /// keys at their own moments (a lift-off, a cycle boundary, a message). Refused (nothing
+    /// changes) if `cfg` does not validate.
+    pub fn retune(&mut self, cfg: ControllerConfig) -> Result<(), ConfigError> {
+        cfg.validate("controller configuration")?;
+        // The gains of this instant, ramp or not, are where the new ramp starts.
+        let from = self.cfg.wbic.clone();
+        self.estimators.set_noise(&cfg.estimation);
+        self.cfg = cfg.clone();
+        self.cfg.wbic = from.clone();
+        self.gain_ramp = (from != cfg.wbic).then_some((from, 0.0));
+        self.in_force = cfg;
+        self.ramp_gains(0.0);
+        Ok(())
+    }
+
+    /// Moves the WBIC gains `dt` further along their ramp (fixed-size copies only).
+    fn ramp_gains(&mut self, dt: f64) {
+        let Some((from, t)) = &mut self.gain_ramp else {
+            return;
+        };
+        *t += dt;
+        let blend = self.in_force.fsm.blend_time;
+        // The last tick of the ramp ends it, whatever the rounding of the summed steps.
+        let s = if blend > 0.0 { *t / blend } else { 1.0 };
+        let s = if s > 1.0 - 1e-9 { 1.0 } else { s };
+        self.cfg.wbic.blend_gains(from, &self.in_force.wbic, s);
+        self.wbic.set_gains(&self.cfg.wbic);
+        if s >= 1.0 {
+            self.gain_ramp = None;
+        }
     }
 
     /// The state machine's state.
@@ -258,6 +317,8 @@ impl Controller {
             _ => NOMINAL_DT,
         };
         self.last_utime = Some(state.utime);
+        self.ticks += 1;
+        self.ramp_gains(dt);
         self.operator_dead_man(state.utime);
         if self.answerer.is_none() {
             // A restarted controller continues above what the robot side has accepted.
@@ -673,4 +734,69 @@ fn state_is_finite(s: &robot_state_t) -> bool {
 enum WbicFault {
     Refused(WbicError),
     QpFailing,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use locoman_types::modes::ModeId;
+
+    #[test]
+    fn a_gain_change_ramps_in_over_the_blend_time_and_the_rest_applies_at_once() {
+        let cfg = ControllerConfig::default();
+        let mut c = Controller::new(&Description::locoman(), cfg.clone()).unwrap();
+        let mut new = cfg.clone();
+        new.wbic.mode_mut(ModeId::Locomotion).torso_position_kp = [200.0; 3];
+        new.operator.timeout = 2.0;
+        c.retune(new.clone()).unwrap();
+        assert_eq!(
+            c.config(),
+            &new,
+            "the configuration in force is the new one"
+        );
+        assert_eq!(
+            c.cfg.operator.timeout, 2.0,
+            "an operator limit applies at once"
+        );
+        let kp = |c: &Controller| c.wbic().config().mode(ModeId::Locomotion).torso_position_kp[0];
+        assert_eq!(kp(&c), 100.0, "nothing ramps before the next tick");
+        // 0.25 s at 2.5 ms: 100 ticks, 1 % of the way each.
+        let mut state = robot_state_t {
+            imu_quat: [1.0, 0.0, 0.0, 0.0],
+            ..Default::default()
+        };
+        for tick in 1..=100 {
+            state.utime += 2500;
+            state.seq += 1;
+            c.tick(&state);
+            let expected = 100.0 + tick as f64;
+            assert!((kp(&c) - expected).abs() < 1e-9, "tick {tick}: {}", kp(&c));
+        }
+        assert_eq!(c.cfg.wbic, new.wbic, "the ramp ends at the new gains");
+        assert!(c.gain_ramp.is_none());
+        // A change during a ramp starts from the gains of that instant.
+        let mut back = new.clone();
+        back.wbic.mode_mut(ModeId::Locomotion).torso_position_kp = [0.0; 3];
+        c.retune(back).unwrap();
+        for _ in 0..50 {
+            state.utime += 2500;
+            c.tick(&state);
+        }
+        let mut again = new.clone();
+        again.wbic.mode_mut(ModeId::Locomotion).torso_position_kp = [100.0; 3];
+        c.retune(again).unwrap();
+        assert!(
+            (kp(&c) - 100.0).abs() < 1e-9,
+            "half-way from 200 to 0: {}",
+            kp(&c)
+        );
+        state.utime += 2500;
+        c.tick(&state);
+        assert!((kp(&c) - 100.0).abs() < 1e-9, "from 100 to 100: {}", kp(&c));
+        // An invalid configuration changes nothing.
+        let mut bad = c.config().clone();
+        bad.gait.swing_height = 1.0;
+        assert!(c.retune(bad).is_err());
+        assert_eq!(c.config().gait.swing_height, 0.08);
+    }
 }

@@ -539,7 +539,7 @@ fn joint_command_uses_the_mode_and_role_gains_and_stays_inside_the_limits() {
     wbic.tick(&input).unwrap();
     let mut cmd = locoman_types::locoman::joint_command_t::default();
     wbic.fill_command(&mut cmd);
-    let g = wbic.config().mode(ModeId::LocoManipulation).clone();
+    let g = *wbic.config().mode(ModeId::LocoManipulation);
     for j in 0..3 {
         assert_eq!(
             (cmd.kp[j], cmd.kd[j]),
@@ -601,7 +601,7 @@ fn velocity_feedback_damps_motion() {
     v[3] = 0.4;
     let tasks = hold_current(&wbic, &q);
     let out = wbic.tick(&four_feet_input(&q, &v, &tasks)).unwrap();
-    let g = WbicConfig::default().mode(ModeId::Stance).clone();
+    let g = *WbicConfig::default().mode(ModeId::Stance);
     assert!((out.tasks[0].xdd_cmd[0] + g.torso_position_kd[0] * 0.5).abs() < 1e-12);
     assert!((out.tasks[1].xdd_cmd[0] + g.torso_orientation_kd[0] * 0.4).abs() < 1e-12);
     assert!(out.tasks[0].xdd_cmd[0] < 0.0 && out.tasks[1].xdd_cmd[0] < 0.0);

@@ -1,13 +1,13 @@
 //! Configuration of the estimators: noise levels of the Kalman filter, the flat-ground facts it
 //! measures against, the stance threshold and the contact-estimator rule.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::ConfigError;
 use crate::range::Range;
 
 /// Whether the robot reports foot contact forces (`robot_state_t.foot_force`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, Deserialize, Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum ForceSensor {
     /// Present once any foot force other than exactly 0 has been read (robots without sensors
@@ -23,7 +23,7 @@ pub enum ForceSensor {
 /// Estimator settings: the `[estimation]` table of the controller's configuration. Every key
 /// is optional; noise values are standard deviations. "Density" values are white-noise
 /// densities: the variance they add grows as value² · dt.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct EstimatorConfig {
     /// Gravitational acceleration, m/s². Default 9.81 (the value the model and MuJoCo use).

@@ -118,6 +118,18 @@ impl KalmanEstimator {
         }
     }
 
+    /// Takes `cfg`'s process and measurement noises (the `*_noise` keys) from the next update
+    /// on; the state, its covariance and every other setting stay. The covariance then moves
+    /// to the new levels over the following updates: the estimate does not jump.
+    pub fn set_noise(&mut self, cfg: &EstimatorConfig) {
+        self.q_position = cfg.position_process_noise.powi(2);
+        self.q_velocity = cfg.accel_noise.powi(2);
+        self.q_foot = cfg.foot_process_noise.powi(2);
+        self.r_position = cfg.foot_position_noise.powi(2);
+        self.r_velocity = cfg.foot_velocity_noise.powi(2);
+        self.r_height = cfg.foot_height_noise.powi(2);
+    }
+
     /// Starts a new world frame: origin under the trunk (x, y = 0), z up, zero yaw = the
     /// robot's heading now; height from the stance feet.
     ///

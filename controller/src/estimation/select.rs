@@ -32,6 +32,12 @@ impl Estimators {
         }
     }
 
+    /// The Kalman filter's noises from `cfg` ([`KalmanEstimator::set_noise`]); the kinematic
+    /// estimator has none.
+    pub fn set_noise(&mut self, cfg: &EstimatorConfig) {
+        self.kalman.set_noise(cfg);
+    }
+
     /// Starts `kind` afresh and selects it. The Kalman filter starts a new world frame at this
     /// input (see its `reset`); the kinematic estimator starts in the Kalman filter's world
     /// at the filter's pose now when the filter runs (so a manipulation mode's world is the

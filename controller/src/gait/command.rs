@@ -2,14 +2,14 @@
 //! the trunk velocity the gait tracks never jumps.
 
 use nalgebra::Vector3;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::ConfigError;
 use crate::range::{check_each, Range};
 
 /// Limits of the tracked body velocity. Arrays are `[vx, vy, yaw rate]`: vx forward and vy
 /// left in the yaw-aligned trunk frame, yaw rate about the world z axis.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CommandConfig {
     /// Largest |velocity| tracked: m/s, m/s, rad/s. Default `[0.2, 0.2, 0.3]`, the operator

@@ -1,6 +1,6 @@
 //! The `[gait]` table: trot timing, swing height and foothold limits, and its validation.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::ConfigError;
 use crate::range::{check, check_each, Range};
@@ -12,7 +12,7 @@ pub const GRAVITY: f64 = 9.81;
 /// RL (as [`crate::wbic::Leg`]). Load it with serde (`#[serde(default)]`: a key left out keeps
 /// the default below) and check it with [`GaitConfig::validate`] before building a
 /// [`super::GaitScheduler`].
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GaitConfig {
     /// Duration of one gait cycle (one stance and one swing of every leg), s. Default 0.5

@@ -82,6 +82,8 @@ const MAX_SUBSTEPS: f64 = 64.0;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct GaitScheduler {
     period: f64,
+    /// The period from the next cycle boundary on ([`Self::set_period`]).
+    next_period: f64,
     swing_fraction: f64,
     /// Lift-off point of each leg's phase, 1 − swing_fraction.
     lift_off: f64,
@@ -107,6 +109,7 @@ impl GaitScheduler {
     pub fn new(cfg: &GaitConfig) -> Self {
         GaitScheduler {
             period: cfg.period,
+            next_period: cfg.period,
             swing_fraction: cfg.swing_fraction,
             lift_off: 1.0 - cfg.swing_fraction,
             offsets: cfg.phase_offsets.map(wrap),
@@ -155,6 +158,18 @@ impl GaitScheduler {
         self.stepping
     }
 
+    /// Changes the cycle's duration to `period` s (validated as `gait.period`) from the next
+    /// cycle boundary (the gait clock wrapping to 0) on, at once while not stepping. A trot's
+    /// diagonal pair touches down at the boundary and the other is in mid-stance, so no swing
+    /// changes its timing half-way; the clock counts cycles, so every leg's phase goes on
+    /// from where it was.
+    pub fn set_period(&mut self, period: f64) {
+        self.next_period = period;
+        if !self.stepping {
+            self.period = period;
+        }
+    }
+
     /// Advances by `dt` s. A `dt` that is not positive and finite changes nothing (and
     /// reports no events).
     pub fn step(&mut self, dt: f64) {
@@ -184,6 +199,9 @@ impl GaitScheduler {
     fn substep(&mut self, cycles: f64, dt: f64) {
         let old_clock = self.clock;
         self.clock = wrap(self.clock + cycles);
+        if self.clock < old_clock {
+            self.period = self.next_period;
+        }
         let b = self.lift_off;
         for leg in 0..4 {
             self.since_touch_down[leg] += dt;
@@ -620,6 +638,37 @@ mod tests {
             assert_eq!(coarse.swing_time_left(1), before.swing_time_left(1));
             assert_eq!(coarse.events(), [None; 4]);
         }
+    }
+
+    #[test]
+    fn a_new_period_takes_effect_at_the_next_cycle_boundary() {
+        let mut g = trot();
+        for _ in 0..CYCLE / 4 {
+            g.step(DT);
+        }
+        // FL and RR are in mid-swing: their timing does not change before the boundary.
+        let left = g.swing_time_left(1);
+        g.set_period(0.4);
+        g.step(DT);
+        assert!((g.swing_time_left(1) - (left - DT)).abs() < 1e-9);
+        assert_eq!(g.stance_duration(), 0.275);
+        // Up to the boundary: the clock wraps one cycle's ticks from the start.
+        let mut steps = CYCLE / 4 + 1;
+        while g.stance_duration() == 0.275 && steps < 2 * CYCLE {
+            g.step(DT);
+            steps += 1;
+        }
+        assert!(
+            (CYCLE - 1..=CYCLE + 1).contains(&steps),
+            "changed after {steps} ticks"
+        );
+        assert!((g.stance_duration() - 0.22).abs() < 1e-12);
+        // At the boundary FR and RL touch down and FL and RR stand: no swing changes pace.
+        assert_eq!(g.stance(), [true; 4]);
+        // A stopped scheduler takes it at once.
+        let mut idle = GaitScheduler::new(&GaitConfig::default());
+        idle.set_period(0.8);
+        assert!((idle.swing_duration() - 0.36).abs() < 1e-12);
     }
 
     #[test]

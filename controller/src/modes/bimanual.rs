@@ -63,7 +63,7 @@ use locoman_types::joints::{Arm, Leg, Side};
 use locoman_types::locoman::joint_command_t;
 use locoman_types::modes::{FsmId, ModeId};
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use super::manipulation::{gripper_increment, heading, smooth, Follower, RotationFollower};
 use super::three_legged::{feet_world, Rezero};
@@ -86,7 +86,7 @@ const THIGH_Y: f64 = 0.04675 + 0.08;
 const FOOT_RADIUS: f64 = 0.02;
 
 /// `[bimanual]`: the kneel, the sitting posture and their timing.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct BimanualConfig {
     /// The trunk's pitch when sitting (nose up), rad. Default 1.2 (69°: the front legs

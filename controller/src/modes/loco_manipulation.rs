@@ -127,8 +127,9 @@ impl LocoManipulation {
             LocoStage::Trot => {
                 let yaw = self.R.euler_angles().2;
                 let mut loco = Locomotion::enter(ctx.cfg, self.p, yaw);
-                loco.swing_height[self.side.front_leg().index()] =
-                    ctx.cfg.manipulation.loco_swing_height;
+                let front = self.side.front_leg().index();
+                loco.swing_height[front] = ctx.cfg.manipulation.loco_swing_height;
+                loco.low_leg = Some(front);
                 self.loco = Some(loco);
             }
             LocoStage::Stow => {

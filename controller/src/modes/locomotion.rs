@@ -29,8 +29,13 @@ pub struct Locomotion {
     pub lift_off: [Vector3<f64>; 4],
     /// A stance request arrived: the gait is finishing its swings.
     pub stopping: bool,
-    /// Swing apex of each leg, m: `gait.swing_height` unless the mode sets one.
+    /// Swing apex of each leg, m: `gait.swing_height`, or `manipulation.loco_swing_height`
+    /// for `low_leg`; taken from the configuration at each lift-off, so that a change made
+    /// while trotting applies from each leg's next swing on.
     pub swing_height: [f64; 4],
+    /// The leg that swings `manipulation.loco_swing_height` high (loco-manipulation's front
+    /// leg under the working arm).
+    pub low_leg: Option<usize>,
     pub gait: GaitScheduler,
     pub shaper: CommandShaper,
 }
@@ -56,6 +61,7 @@ impl Locomotion {
             lift_off: [Vector3::zeros(); 4],
             stopping: false,
             swing_height: [cfg.gait.swing_height; 4],
+            low_leg: None,
             gait,
             shaper: CommandShaper::new(&cfg.command),
         }
@@ -144,6 +150,7 @@ impl Locomotion {
             Ok(c) => c,
             Err(_) => self.shaper.output(),
         };
+        self.gait.set_period(cfg.gait.period);
         self.gait.step(dt);
         let events = self.gait.events();
         let (sy, cy) = self.yaw_des.sin_cos();
@@ -182,6 +189,11 @@ impl Locomotion {
         for (k, event) in events.iter().enumerate() {
             if matches!(event, Some(Event::LiftOff)) {
                 self.lift_off[k] = est.position + R * legs.foot_position[k];
+                self.swing_height[k] = if self.low_leg == Some(k) {
+                    cfg.manipulation.loco_swing_height
+                } else {
+                    cfg.gait.swing_height
+                };
             }
             if let LegPhase::Swing { progress } = self.gait.phase(k) {
                 // Around the hip, moved under the measured weight (crate::load_centre); the

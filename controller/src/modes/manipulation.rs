@@ -33,7 +33,7 @@
 
 use locoman_types::joints::{Arm, Leg, Side};
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use super::{Reference, TickContext};
 use crate::config::ConfigError;
@@ -41,7 +41,7 @@ use crate::range::check_fields;
 use crate::reach::{Effector, Pose, ReachError};
 
 /// `[manipulation]`: the three-legged modes' transitions, targets and limits.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct ManipulationConfig {
     /// Torso shift at entry, heading frame: x (negative = back), y (away from the lifted

@@ -35,14 +35,14 @@
 //! in simulation, check it on the real robot, held, before trusting it.
 
 use nalgebra::{UnitQuaternion, Vector3};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::ConfigError;
 use crate::range::{check, check_each, Range};
 
 /// One pose of the roll: leg joint angles (hip, thigh, calf), rad, of the right legs (FR, RR)
 /// and of the left legs (FL, RL), reached after `duration` s.
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize, Serialize)]
 #[serde(deny_unknown_fields)]
 pub struct Keyframe {
     pub duration: f64,
@@ -51,7 +51,7 @@ pub struct Keyframe {
 }
 
 /// `[righting]`: the self-righting motion.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct RightingConfig {
     /// Whether a stand-up may right the trunk. Off, a stand-up with the trunk beyond `tilt`

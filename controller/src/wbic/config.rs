@@ -41,7 +41,7 @@ use std::path::Path;
 
 use locoman_types::modes::ModeId;
 use serde::de::{Error as _, MapAccess, Visitor};
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 use crate::config::ConfigError;
 use crate::range::Range;
@@ -82,7 +82,7 @@ macro_rules! mode_gains {
         /// `[hip, thigh, calf]` for legs and `[j1, j2, j3]` for arms. The defaults
         /// ([`ModeGains::defaults`]) are listed per field; "Table V/VI" are the appendix tables
         /// of the LocoMan paper.
-        #[derive(Debug, Clone, PartialEq)]
+        #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
         pub struct ModeGains {
             $( $(#[$doc])* pub $field: [f64; 3], )*
         }
@@ -100,6 +100,13 @@ macro_rules! mode_gains {
             /// the field.
             fn fields(&self) -> [(&'static str, &[f64; 3], Allowed, &'static str); GAIN_COUNT] {
                 [$((stringify!($field), &self.$field, $range, $what)),*]
+            }
+
+            /// Every gain `s` of the way from `from` to `to` (0: `from`, 1: `to`), entry by
+            /// entry: the gains in force while a change ramps in.
+            fn blend(from: &ModeGains, to: &ModeGains, s: f64) -> ModeGains {
+                let mix = |a: &[f64; 3], b: &[f64; 3]| std::array::from_fn(|i| a[i] + s * (b[i] - a[i]));
+                ModeGains { $( $field: mix(&from.$field, &to.$field), )* }
             }
         }
 
@@ -238,7 +245,7 @@ impl ModeGains {
 }
 
 /// Weights and limits of the contact-force QP of eq. (7).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct QpConfig {
     /// Q1 of eq. (7): weight of the contact forces, per N². Default 1e-5.
@@ -286,7 +293,7 @@ impl Default for QpConfig {
 }
 
 /// Numerics of the null-space task hierarchy.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Deserialize, Serialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct HierarchyConfig {
     /// Relative cut-off of the pseudo-inverses: singular values σ ≤ max(pinv_rcond·σ_max,
@@ -431,6 +438,21 @@ impl WbicConfig {
     pub fn mode_mut(&mut self, mode: ModeId) -> &mut ModeGains {
         let i = table_index(mode).expect("passive has no gains table");
         &mut self.modes[i]
+    }
+
+    /// Sets every mode's gains `s` of the way (0 ..= 1) from those of `from` to those of `to`,
+    /// entry by entry; the QP and hierarchy settings stay. Fixed-size copies only: a gain
+    /// change ramps in through this, inside the control tick.
+    pub fn blend_gains(&mut self, from: &WbicConfig, to: &WbicConfig, s: f64) {
+        let s = s.clamp(0.0, 1.0);
+        for (g, (a, b)) in self.modes.iter_mut().zip(from.modes.iter().zip(&to.modes)) {
+            *g = ModeGains::blend(a, b, s);
+        }
+    }
+
+    /// Takes every mode's gains from `other`; the QP and hierarchy settings stay.
+    pub fn set_gains_from(&mut self, other: &WbicConfig) {
+        self.modes = other.modes;
     }
 
     /// Every key with its value, as TOML that [`Self::from_toml_str`] reads back to an equal
@@ -605,6 +627,29 @@ impl<'de> Deserialize<'de> for WbicConfig {
             }
         }
         Ok(cfg)
+    }
+}
+
+/// Serializing gives the file's layout (`qp`, `hierarchy`, and `modes.<key>` for every driven
+/// mode with all its gains), which deserializes back to an equal configuration.
+impl Serialize for WbicConfig {
+    fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        struct Modes<'a>(&'a [ModeGains; 6]);
+        impl Serialize for Modes<'_> {
+            fn serialize<S: serde::Serializer>(&self, ser: S) -> Result<S::Ok, S::Error> {
+                let mut map = ser.serialize_map(Some(TABLE_KEYS.len()))?;
+                for (key, gains) in TABLE_KEYS.iter().zip(self.0) {
+                    map.serialize_entry(key, gains)?;
+                }
+                map.end()
+            }
+        }
+        let mut map = ser.serialize_map(Some(3))?;
+        map.serialize_entry("qp", &self.qp)?;
+        map.serialize_entry("hierarchy", &self.hierarchy)?;
+        map.serialize_entry("modes", &Modes(&self.modes))?;
+        map.end()
     }
 }
 

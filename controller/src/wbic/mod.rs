@@ -389,6 +389,12 @@ impl Wbic {
         Ok(wbic)
     }
 
+    /// Takes every mode's gains from `cfg` (the QP and hierarchy settings stay): fixed-size
+    /// copies, for a gain change ramping in between two ticks.
+    pub fn set_gains(&mut self, cfg: &WbicConfig) {
+        self.config.set_gains_from(cfg);
+    }
+
     /// The configuration in use.
     pub fn config(&self) -> &WbicConfig {
         &self.config
