@@ -2,10 +2,15 @@
 //! scenario tests (which run it in a thread next to the simulated robot).
 //!
 //! For each robot state: the scenario's due commands (if any; also published on LOCOMAN_USER)
-//! and any operator messages, one [`Controller::tick`], then ARM (when asked, before the answer
+//! and any operator messages, the parameter changes accepted since the last tick
+//! ([`crate::params`]), one [`Controller::tick`], then ARM (when asked, before the answer
 //! so that lockstep applies it to this state), LOCOMAN_COMMAND, LOCOMAN_STATUS,
-//! LOCOMAN_ESTIMATE and LOCOMAN_WBIC.
+//! LOCOMAN_ESTIMATE and LOCOMAN_WBIC, and the answers to those changes on
+//! LOCOMAN_PARAM_RESPONSE. Parameter requests (LOCOMAN_PARAM_REQUEST) are answered between
+//! two batches of states; a change accepted while no state arrives for
+//! [`IDLE_APPLY`] is applied at once.
 
+use std::collections::VecDeque;
 use std::io::Write;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -13,10 +18,20 @@ use std::time::{Duration, Instant};
 use locoman_operator::scenario::Scenario;
 use locoman_types::channels;
 use locoman_types::devices::Device;
-use locoman_types::locoman::{estop_t, robot_state_t, user_command_t};
+use locoman_types::locoman::{
+    estop_t, param_request_t, param_response_t, robot_state_t, user_command_t,
+};
 use locoman_types::modes::FsmId;
 
+use crate::params::{ParamChange, ParamServer};
 use crate::Controller;
+
+/// A parameter change accepted while no state has arrived for this long is applied at once
+/// (the controller is idle: no robot side runs), so that the client gets its answer.
+pub const IDLE_APPLY: Duration = Duration::from_millis(200);
+
+/// Most parameter answers published between two batches of states (or after one tick).
+const ANSWER_BURST: usize = 32;
 
 /// How the loop runs.
 #[derive(Debug, Clone, Default)]
@@ -27,6 +42,9 @@ pub struct LoopOptions {
     pub progress: bool,
     /// Write a `tracing` line with counters every this often (wall time).
     pub report_every: Option<Duration>,
+    /// Parameter changes of a recorded run ([`crate::params::recorded_changes`]), applied
+    /// again each before the tick it took effect at.
+    pub replay_params: Vec<ParamChange>,
 }
 
 /// What a run did.
@@ -60,6 +78,24 @@ pub fn run(
     let (state_sub, states) = lcm.subscribe_channel::<robot_state_t>(channels::STATE, 64)?;
     lcm.set_queue_capacity(&state_sub, 256)?;
     let (user_sub, users) = lcm.subscribe_channel::<user_command_t>(channels::USER, 64)?;
+    let (param_sub, param_requests) =
+        lcm.subscribe_channel::<param_request_t>(channels::PARAM_REQUEST, 256)?;
+    let mut params = ParamServer::new(controller.config());
+    params.replay(opts.replay_params.clone());
+    let mut answers: Vec<param_response_t> = Vec::with_capacity(512);
+    // Answers wait here and leave at most ANSWER_BURST at a time: a LIST's few hundred at
+    // once would overflow a receiver's socket buffer, and would hold up the next tick.
+    let mut backlog: VecDeque<param_response_t> = VecDeque::with_capacity(512);
+    let publish_answers = |answers: &mut Vec<param_response_t>,
+                           backlog: &mut VecDeque<param_response_t>|
+     -> Result<(), lcm::Error> {
+        backlog.extend(answers.drain(..));
+        for a in backlog.drain(..ANSWER_BURST.min(backlog.len())) {
+            lcm.publish_message(channels::PARAM_RESPONSE, &a)?;
+        }
+        Ok(())
+    };
+    let (mut last_state_at, mut last_utime) = (Instant::now(), -1i64);
     tracing::info!(url = lcm.url(), "waiting for {}", channels::STATE);
 
     let mut stats = LoopStats {
@@ -87,9 +123,19 @@ pub fn run(
     let mut stdout = std::io::stdout();
     controller.set_operator_is_script(scenario.is_some());
     while !stop.load(Ordering::Relaxed) {
-        lcm.handle_timeout(Duration::from_millis(20))?;
+        // A backlog of answers is sent on without waiting for traffic.
+        let wait = if backlog.is_empty() { 20 } else { 2 };
+        lcm.handle_timeout(Duration::from_millis(wait))?;
+        while let Ok(req) = param_requests.try_recv() {
+            params.handle(&req, controller.config(), last_utime, &mut answers);
+        }
+        if params.has_staged() && last_state_at.elapsed() >= IDLE_APPLY {
+            params.apply_idle(controller, &mut answers);
+        }
+        publish_answers(&mut answers, &mut backlog)?;
         while let Ok(state) = states.try_recv() {
             let t = Instant::now();
+            (last_state_at, last_utime) = (t, state.utime);
             if let Some(s) = scenario.as_deref_mut() {
                 while let Some(cmd) = s.due(state.utime) {
                     lcm.publish_message(channels::USER, &cmd)?;
@@ -103,6 +149,7 @@ pub fn run(
                 }
             }
             report_device_changes(&state, &mut devices, &mut stats, opts.progress);
+            params.before_tick(controller, &mut answers);
             controller.tick(&state);
             let elapsed = t.elapsed();
             controller.set_tick_time(elapsed);
@@ -119,6 +166,8 @@ pub fn run(
             if out.wbic_valid {
                 lcm.publish_message(channels::WBIC, &out.wbic)?;
             }
+            params.after_tick(controller.ticks() - 1, &state, &mut answers);
+            publish_answers(&mut answers, &mut backlog)?;
             if stats.tick_us.len() < stats.tick_us.capacity() {
                 let answered = t.elapsed();
                 stats
@@ -174,7 +223,9 @@ pub fn run(
             tracing::info!(
                 answered = stats.answered,
                 state = ?controller.state(),
-                undecodable = state_sub.decode_errors() + user_sub.decode_errors(),
+                undecodable = state_sub.decode_errors()
+                    + user_sub.decode_errors()
+                    + param_sub.decode_errors(),
                 dropped = state_sub.dropped(),
                 "status"
             );

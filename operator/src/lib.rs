@@ -7,6 +7,9 @@
 //! - [`scenario`]: timed command scripts (TOML), replayed against the robot's clock, in-process
 //!   by `locoman-controller --scenario` or over LCM by `locoman-teleop --scenario`.
 //!
+//! - [`param`] (feature `cli`): the client of the controller's parameter service, used by
+//!   `locoman-param` (get, set, list, save the running controller's parameters).
+//!
 //! The `locoman-teleop` binary (keyboard, gamepad and scenario modes over LCM) needs the
 //! default feature `cli`; the controller uses this library without it, so it builds neither
 //! LCM nor a terminal library for it.
@@ -25,6 +28,8 @@
 //! ```
 
 pub mod gamepad;
+#[cfg(feature = "cli")]
+pub mod param;
 pub mod scenario;
 pub mod teleop;
 pub mod watch;

@@ -27,10 +27,12 @@ use std::time::Duration;
 
 use lcm::Lcm;
 use lcm_codec::Message;
+use locoman_controller::params::{ParamChange, ParamServer};
 use locoman_controller::process::{self, LoopOptions, LoopStats};
 use locoman_controller::{Controller, ControllerConfig};
 use locoman_description::Description;
 use locoman_hardware::{open_go1, HardwareConfig};
+use locoman_operator::param::ParamClient;
 use locoman_operator::scenario::Scenario;
 use locoman_report::{analyze, Report, ReportOptions};
 use locoman_robot::backend::{ActuatorCommand, Backend, DeviceReport, Sensors, NUM_DEVICES};
@@ -41,7 +43,7 @@ use locoman_sim::emulator::{EmulatorOptions, EmulatorStats, HardwareEmulator};
 use locoman_sim::{MujocoBackend, SimConfig};
 use locoman_types::channels;
 use locoman_types::locoman::{
-    controller_status_t, estop_t, robot_state_t, sim_truth_t, user_command_t,
+    controller_status_t, estop_t, param_response_t, robot_state_t, sim_truth_t, user_command_t,
 };
 
 /// `robot/config/emulator.toml` pointed at `emulator`'s Go1 socket and Dynamixel pty.
@@ -196,8 +198,59 @@ pub struct ClosedLoop {
     /// The robot side's damping phase after a stop request or a device fault, µs (default the
     /// node's, 1 s).
     pub stop_damping_us: i64,
+    /// Parameter changes applied again, each before the tick it took effect at
+    /// ([`locoman_controller::params::recorded_changes`] of a log), by the first controller;
+    /// their answers are logged on LOCOMAN_PARAM_RESPONSE as the controller loop sends them.
+    /// The in-process equivalent of `locoman-controller --replay-params`.
+    pub param_changes: Vec<ParamChange>,
+    /// Runs over LCM: parameter changes a client (`locoman_operator::param`) sends while the
+    /// run goes, each once a state of its robot time has been published; the controller
+    /// applies it at the tick its request reaches it. Their answers are in
+    /// [`Outcome::param_answers`].
+    pub param_requests: Vec<TimedParam>,
     /// Where to write the log.
     pub log: PathBuf,
+}
+
+/// A parameter change sent at a robot time (`at_s`, of the simulation clock).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TimedParam {
+    pub at_s: f64,
+    pub name: String,
+    pub values: Vec<f64>,
+}
+
+/// Sends `requests` as the robot time reaches each one, until `done`; their answers (or
+/// errors).
+fn send_params(
+    url: &str,
+    requests: &[TimedParam],
+    done: &AtomicBool,
+) -> Vec<Result<param_response_t, String>> {
+    let mut client = ParamClient::new(Some(url), "closed-loop test").expect("param client LCM");
+    let lcm = Lcm::new(Some(url)).expect("param client LCM");
+    let (_sub, states) = lcm
+        .subscribe_channel::<robot_state_t>(channels::STATE, 1024)
+        .expect("state subscription");
+    let mut answers = Vec::new();
+    let mut now_us = 0i64;
+    for r in requests {
+        while (now_us as f64) < r.at_s * 1e6 {
+            if done.load(Ordering::Relaxed) {
+                return answers;
+            }
+            lcm.handle_timeout(Duration::from_millis(20)).unwrap();
+            if let Some(s) = states.try_iter().last() {
+                now_us = s.utime;
+            }
+        }
+        answers.push(
+            client
+                .set(&r.name, &r.values, Duration::from_secs(10))
+                .map_err(|e| e.to_string()),
+        );
+    }
+    answers
 }
 
 /// The robot side of a run over LCM.
@@ -295,6 +348,9 @@ pub struct Outcome {
     pub injected_at_us: Vec<i64>,
     /// The emulator's [`HardwareEmulator::last_stiff_command_us`] at the end of the run.
     pub last_stiff_command_us: Option<i64>,
+    /// The answers to [`ClosedLoop::param_requests`], in order (an error's text where none
+    /// came).
+    pub param_answers: Vec<Result<param_response_t, String>>,
 }
 
 impl ClosedLoop {
@@ -315,6 +371,8 @@ impl ClosedLoop {
             hardware_faults: Vec::new(),
             go1_reply_timeout_us: None,
             stop_damping_us: NodeConfig::default().stop_damping_us,
+            param_changes: Vec::new(),
+            param_requests: Vec::new(),
             log: log.to_owned(),
         }
     }
@@ -362,11 +420,12 @@ impl ClosedLoop {
 
         // Controllers, one after the other.
         let controllers = {
-            let (url, cfg, runs, done) = (
+            let (url, cfg, runs, done, replay) = (
                 self.url.clone(),
                 self.controller.clone(),
                 self.runs.clone(),
                 done.clone(),
+                self.param_changes.clone(),
             );
             let ready = Arc::new(AtomicBool::new(false));
             let r = ready.clone();
@@ -393,6 +452,7 @@ impl ClosedLoop {
                         Scenario::from_toml_str(&run.scenario, "test scenario").unwrap();
                     let opts = LoopOptions {
                         max_states: run.max_states,
+                        replay_params: if i == 0 { replay.clone() } else { Vec::new() },
                         ..LoopOptions::default()
                     };
                     if i == 0 {
@@ -415,6 +475,12 @@ impl ClosedLoop {
             thread::sleep(Duration::from_millis(50));
             h
         };
+
+        let params = (!self.param_requests.is_empty()).then(|| {
+            let (url, requests, done) =
+                (self.url.clone(), self.param_requests.clone(), done.clone());
+            thread::spawn(move || send_params(&url, &requests, &done))
+        });
 
         // The robot side, on this thread.
         let lcm = Lcm::new(Some(&self.url)).expect("robot LCM");
@@ -489,8 +555,12 @@ impl ClosedLoop {
         };
         done.store(true, Ordering::Relaxed);
         let controllers = controllers.join().expect("controller thread");
+        let param_answers = params
+            .map(|h| h.join().expect("param client thread"))
+            .unwrap_or_default();
         recorder.join().expect("recorder thread");
         Outcome {
+            param_answers,
             robot,
             controllers,
             log: self.log.clone(),
@@ -520,6 +590,10 @@ impl ClosedLoop {
         mut operator: impl FnMut(&sim_truth_t, &controller_status_t) -> Option<user_command_t>,
     ) -> Outcome {
         assert!(!self.realtime, "an in-process run is lockstep");
+        assert!(
+            self.param_requests.is_empty(),
+            "parameter requests go over LCM (ClosedLoop::run); in process, param_changes"
+        );
         assert_eq!(
             self.robot_side,
             RobotSide::Sim,
@@ -561,6 +635,9 @@ impl ClosedLoop {
         // the states still to pass before it starts.
         let mut next_run = 0;
         let mut current: Option<(Controller, Scenario, LoopStats, Option<u64>)> = None;
+        // The first controller's parameter service, replaying `param_changes`.
+        let mut params: Option<ParamServer> = None;
+        let mut answers: Vec<param_response_t> = Vec::new();
         let mut pause_left = 0u64;
         let mut stood = false;
 
@@ -590,6 +667,13 @@ impl ClosedLoop {
                         Controller::new(&desc, self.controller.clone()).expect("controller set-up");
                     controller.set_operator_is_script(true);
                     let scenario = Scenario::from_toml_str(&run.scenario, "test scenario").unwrap();
+                    if next_run == 0 && !self.param_changes.is_empty() {
+                        let mut server = ParamServer::new(controller.config());
+                        server.replay(self.param_changes.clone());
+                        params = Some(server);
+                    } else {
+                        params = None;
+                    }
                     current = Some((controller, scenario, LoopStats::default(), run.max_states));
                     status = controller_status_t::default();
                     next_run += 1;
@@ -609,6 +693,9 @@ impl ClosedLoop {
                     cmd.utime = received.utime;
                     write(&mut log, now, channels::USER, &cmd);
                     controller.handle_user(&cmd);
+                }
+                if let Some(p) = params.as_mut() {
+                    p.before_tick(controller, &mut answers);
                 }
                 controller.tick(&received);
                 let elapsed = t.elapsed();
@@ -632,6 +719,12 @@ impl ClosedLoop {
                 write(&mut log, now, channels::ESTIMATE, &out.estimate);
                 if out.wbic_valid {
                     write(&mut log, now, channels::WBIC, &out.wbic);
+                }
+                if let Some(p) = params.as_mut() {
+                    p.after_tick(controller.ticks() - 1, &received, &mut answers);
+                    for a in answers.drain(..) {
+                        write(&mut log, now, channels::PARAM_RESPONSE, &a);
+                    }
                 }
                 status.clone_from(&out.status);
                 stats.answered += 1;
@@ -676,6 +769,7 @@ impl ClosedLoop {
             devices: None,
             injected_at_us: Vec::new(),
             last_stiff_command_us: None,
+            param_answers: Vec::new(),
         }
     }
 }

@@ -1,6 +1,7 @@
 //! `locoman-controller`: the controller process. Subscribes LOCOMAN_STATE and LOCOMAN_USER,
 //! answers every robot_state_t with one joint_command_t on LOCOMAN_COMMAND, and publishes
-//! LOCOMAN_ESTIMATE, LOCOMAN_STATUS and LOCOMAN_WBIC. It has no timer: the state stream drives
+//! LOCOMAN_ESTIMATE, LOCOMAN_STATUS and LOCOMAN_WBIC; its parameters are read and changed on
+//! LOCOMAN_PARAM_REQUEST / LOCOMAN_PARAM_RESPONSE (`locoman-param`). It has no timer: the state stream drives
 //! it, so the same binary runs in lockstep, in real time and on the robot.
 
 use std::io::IsTerminal;
@@ -40,6 +41,11 @@ struct Args {
     /// published on LOCOMAN_USER
     #[arg(long, value_name = "FILE")]
     scenario: Option<PathBuf>,
+    /// Apply again the parameter changes recorded in an LCM log (its LOCOMAN_PARAM_RESPONSE
+    /// messages), each before the tick it took effect at: with the same configuration and
+    /// scenario in lockstep, the run repeats the recorded one
+    #[arg(long, value_name = "LOG")]
+    replay_params: Option<PathBuf>,
     /// Exit after answering N states (default: run until stopped)
     #[arg(long, value_name = "N", value_parser = clap::value_parser!(u64).range(1..))]
     max_states: Option<u64>,
@@ -82,6 +88,10 @@ fn main() -> Result<()> {
         max_states: args.max_states,
         progress: args.progress,
         report_every: Some(Duration::from_secs(10)),
+        replay_params: match &args.replay_params {
+            Some(path) => locoman_controller::params::recorded_changes(path)?,
+            None => Vec::new(),
+        },
     };
     let stats = process::run(&lcm, &mut controller, scenario.as_mut(), &opts, &stop)?;
     tracing::info!(answered = stats.answered, "done");
