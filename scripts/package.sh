@@ -123,13 +123,14 @@ build_jar() {
 }
 
 # --- manual pages, from each binary's --help ----------------------------------------------------
-binaries=(locoman-robot locoman-controller locoman-teleop locoman-estop locoman-watch locoman-report locoman-doctor)
+binaries=(locoman-robot locoman-controller locoman-teleop locoman-estop locoman-watch locoman-param locoman-report locoman-doctor)
 declare -A whatis=(
   [locoman-robot]="LocoMan robot side: joint PD, safety modes, command watchdog"
   [locoman-controller]="LocoMan controller: state machine, estimation, whole-body control"
   [locoman-teleop]="LocoMan teleoperation from the keyboard or a gamepad"
   [locoman-estop]="LocoMan software e-stop"
   [locoman-watch]="watch the LocoMan robot side and controller on LCM"
+  [locoman-param]="read and change LocoMan controller parameters live over LCM"
   [locoman-report]="LocoMan run report from an LCM log"
   [locoman-doctor]="check a machine's set-up for running LocoMan"
 )

@@ -28,7 +28,7 @@ glib="$libs_cross/usr/lib/aarch64-linux-gnu:$libs_cross/lib/aarch64-linux-gnu"
 # The packaged binaries look for liblcm in /usr/lib/locoman; here it is the wheel's.
 qemu_arm=(qemu-aarch64 -L /usr/aarch64-linux-gnu -E "LD_LIBRARY_PATH=$lcm_cross/lib:$glib")
 arm() { "${qemu_arm[@]}" "$@"; }
-binaries=(locoman-robot locoman-controller locoman-teleop locoman-estop locoman-watch locoman-report locoman-doctor)
+binaries=(locoman-robot locoman-controller locoman-teleop locoman-estop locoman-watch locoman-param locoman-report locoman-doctor)
 
 # --- the closed loop, inside the namespace (re-entered by the part below) ------------------------
 if [ "${1:-}" = --loop-in-netns ]; then

@@ -89,7 +89,9 @@ fn main() -> Result<()> {
     let args = Args::parse();
     tracing_subscriber::fmt()
         .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env().unwrap_or_else(|_| "info".into()),
+            // MuJoCo's model-compilation timings are not news here.
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| "info,mujoco::time_cmp=warn".into()),
         )
         .with_writer(std::io::stderr)
         .with_ansi(std::io::stderr().is_terminal())
@@ -160,7 +162,7 @@ fn main() -> Result<()> {
     std::fs::write(&json, text + "\n")
         .with_context(|| format!("cannot write {}", json.display()))?;
     println!(
-        "{}: {} frames ({:.2} s at {} fps, {}x{}) in {:.1} s ({:.1} s rendering, {:.1} ms a frame); frames in {}",
+        "{}: {} frames ({:.2} s at {} fps, {}x{}) in {:.1} s ({:.1} ms a frame, {} rendering threads); frames in {}",
         out.display(),
         summary.frames,
         summary.duration_s,
@@ -168,8 +170,8 @@ fn main() -> Result<()> {
         summary.width,
         summary.height,
         summary.wall_s,
-        summary.render_s,
-        1e3 * summary.render_s / f64::from(summary.frames.max(1)),
+        1e3 * summary.wall_s / f64::from(summary.frames.max(1)),
+        summary.render_threads,
         json.display()
     );
     Ok(())
