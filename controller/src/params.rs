@@ -442,41 +442,22 @@ impl ParamServer {
         let values = get_in(root, name).unwrap_or_default();
         let info = self.parameters().iter().find(|p| p.name == name);
         param_response_t {
-            version: param_response_t::VERSION,
-            utime,
-            client_id: req.client_id.clone(),
-            seq: req.seq,
-            kind: req.kind,
             status: param_response_t::STATUS_OK,
             name: name.to_owned(),
             num_values: values.len() as i32,
             values,
             range: info.map(|i| i.range.clone()).unwrap_or_default(),
             live: info.is_some_and(|i| i.live),
-            index: 0,
-            count: 1,
-            applied_tick: -1,
-            applied_utime: -1,
-            applied_state_seq: -1,
-            ..Default::default()
+            ..answer_to(req, utime)
         }
     }
 
     fn refusal(req: &param_request_t, utime: i64, why: &Refusal) -> param_response_t {
         param_response_t {
-            version: param_response_t::VERSION,
-            utime,
-            client_id: req.client_id.clone(),
-            seq: req.seq,
-            kind: req.kind,
             status: why.status(),
             reason: why.to_string(),
             name: req.name.clone(),
-            count: 1,
-            applied_tick: -1,
-            applied_utime: -1,
-            applied_state_seq: -1,
-            ..Default::default()
+            ..answer_to(req, utime)
         }
     }
 
@@ -621,6 +602,24 @@ impl ParamServer {
             );
             out.push(r);
         }
+    }
+}
+
+/// The part of every answer to `req` that only the request decides: who asked, which request,
+/// `utime`, one entry of one, nothing applied yet.
+fn answer_to(req: &param_request_t, utime: i64) -> param_response_t {
+    param_response_t {
+        version: param_response_t::VERSION,
+        utime,
+        client_id: req.client_id.clone(),
+        seq: req.seq,
+        kind: req.kind,
+        index: 0,
+        count: 1,
+        applied_tick: -1,
+        applied_utime: -1,
+        applied_state_seq: -1,
+        ..Default::default()
     }
 }
 

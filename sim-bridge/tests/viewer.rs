@@ -158,7 +158,8 @@ fn the_viewer_shows_the_robot_and_closes_on_sigint() {
     let (frames, fps) = reported(&stdout);
     println!("realtime: {frames} frames, {fps} frames/s");
     assert!(
-        frames >= 10 && fps > 1.0,
+        // Measured 38–49 frames at 6–7.9 frames/s (both viewer tests at once, 2 cores).
+        frames >= 15 && fps > 2.5,
         "{frames} frames at {fps} frames/s"
     );
     assert!(stdout.contains("simulated "), "{stdout}");
@@ -187,6 +188,10 @@ fn in_lockstep_the_window_closes_when_the_run_ends() {
     assert_eq!(code, 0, "exit status; stderr:\n{stderr}");
     let (frames, fps) = reported(&stdout);
     println!("lockstep: {frames} frames, {fps} frames/s");
-    assert!(frames >= 5, "{frames} frames");
+    // Measured 14–17 frames at 4.9–6.6 frames/s.
+    assert!(
+        frames >= 6 && fps > 2.0,
+        "{frames} frames at {fps} frames/s"
+    );
     assert!(stdout.contains("simulated 2.000 s"), "{stdout}");
 }
